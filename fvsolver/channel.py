@@ -1,0 +1,321 @@
+"""Channel cross-sections b(y) with first and second derivatives.
+
+Dimensionless shapes follow (3.19): y in units of W, b in units of H, normalised so that a
+symmetric shape has b(0) = 0 and b(+-1/2) = 1 (H = b(W/2), eq. 3.17). Dimensional shapes are
+in metres; :func:`fvsolver.scales.nondimensionalise` turns them into dimensionless ones.
+
+Every channel offers ``b``, ``b_y``, ``b_yy`` on arrays, the lowest point ``y_bottom`` and the
+contact lines of a fill level, ``contact_lines(level)``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import make_smoothing_spline
+from scipy.optimize import brentq, minimize_scalar
+
+from .errors import InputError
+
+#: Parameters of each shape: (dimensionless mode, dimensional mode).
+SHAPE_PARAMETERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "parabola": ((), ("radius_m",)),
+    "polynomial": (("coefficients",), ("coefficients",)),
+    "cosine": (("wavelength",), ("amplitude_m", "wavelength_m")),
+    "power": (("exponent",), ("exponent", "depth_m", "half_width_m")),
+    "table": (("file", "smoothing"), ("file", "smoothing")),
+    "flat": ((), ()),
+}
+OPTIONAL = {"wavelength": 2.0, "smoothing": None}
+
+
+class Channel:
+    """Base class: subclasses define ``b``, ``b_y``, ``b_yy`` and ``y_bottom``."""
+
+    name = "channel"
+    symmetric = False
+    bounded = True  # False for the laterally periodic flat bed
+    domain = (-math.inf, math.inf)
+    y_bottom = 0.0
+
+    def b(self, y):
+        raise NotImplementedError
+
+    def b_y(self, y):
+        raise NotImplementedError
+
+    def b_yy(self, y):
+        raise NotImplementedError
+
+    @property
+    def b_bottom(self) -> float:
+        return float(self.b(self.y_bottom))
+
+    def max_level(self) -> float:
+        """Highest fill level that stays inside the described part of the channel."""
+        lo, hi = self.domain
+        if math.isinf(lo) and math.isinf(hi):
+            return math.inf
+        return float(min(self.b(lo), self.b(hi)))
+
+    def contact_lines(self, level: float) -> tuple[float, float]:
+        """The two points where b(y) = ``level`` bounding the wet interval around the bottom.
+
+        Searched outward from the lowest point, so a wetted region is always one interval.
+        """
+        if not level > self.b_bottom:
+            raise InputError(f"fill level {level:g} is not above the channel bottom {self.b_bottom:g}")
+        return self._crossing(level, -1), self._crossing(level, +1)
+
+    def _crossing(self, level: float, direction: int) -> float:
+        y0 = self.y_bottom
+        limit = self.domain[1] if direction > 0 else self.domain[0]
+        span = 1e3 if math.isinf(limit) else abs(limit - y0)
+        # march outward on a geometric-then-uniform grid until b exceeds the level
+        steps = np.concatenate([np.geomspace(1e-6, 1.0, 60), np.linspace(1.0, 1e3, 4000)[1:]])
+        steps = steps[steps < span]
+        steps = np.append(steps, span)
+        ys = y0 + direction * steps
+        vals = np.asarray(self.b(ys)) - level
+        above = np.nonzero(vals >= 0)[0]
+        if above.size == 0:
+            side = "right" if direction > 0 else "left"
+            raise InputError(
+                f"the {self.name} channel never reaches the fill level b = {level:.6g} on the "
+                f"{side} side (within y = {ys[-1]:.6g}): the flow would overflow it",
+                key="channel.shape",
+            )
+        k = above[0]
+        a = y0 if k == 0 else ys[k - 1]
+        return float(brentq(lambda y: float(self.b(y)) - level, a, ys[k], xtol=1e-15, rtol=1e-15))
+
+
+class Parabola(Channel):
+    """b = y^2 / (2 R) (dimensional, R = ``radius``) or b = 4 y^2 (R = 1/8, dimensionless)."""
+
+    name = "parabola"
+    symmetric = True
+
+    def __init__(self, radius: float = 0.125):
+        self.radius = radius
+
+    def b(self, y):
+        return np.asarray(y) ** 2 / (2 * self.radius)
+
+    def b_y(self, y):
+        return np.asarray(y) / self.radius
+
+    def b_yy(self, y):
+        return np.full_like(np.asarray(y, dtype=float), 1 / self.radius)
+
+
+class Polynomial(Channel):
+    """b = sum_k c_k y^k; asymmetric shapes allowed."""
+
+    name = "polynomial"
+
+    def __init__(self, coefficients):
+        c = np.asarray(coefficients, dtype=float)
+        self.p = np.polynomial.Polynomial(c)
+        self.dp = self.p.deriv(1)
+        self.ddp = self.p.deriv(2)
+        self.symmetric = bool(np.all(c[1::2] == 0))
+        crit = self.dp.roots()
+        crit = crit[np.abs(crit.imag) < 1e-12].real
+        minima = [y for y in crit if self.ddp(y) > 0]
+        if not minima:
+            raise InputError(
+                f"coefficients = {list(map(float, c))}: b(y) has no local minimum, so it holds "
+                "no flow; give a polynomial with a well (for example [0, 0.5, 4])",
+                key="channel.coefficients",
+            )
+        self.y_bottom = float(min(minima, key=lambda y: self.p(y)))
+
+    def b(self, y):
+        return self.p(np.asarray(y, dtype=float))
+
+    def b_y(self, y):
+        return self.dp(np.asarray(y, dtype=float))
+
+    def b_yy(self, y):
+        return self.ddp(np.asarray(y, dtype=float))
+
+
+class Cosine(Channel):
+    """b = a (1 - cos(2 pi y / lambda)); dimensionless: a = 1 / (1 - cos(pi / lambda)).
+
+    The contact lines must lie inside |y| < lambda / 2 (the crests).
+    """
+
+    name = "cosine"
+    symmetric = True
+
+    def __init__(self, wavelength: float, amplitude: float | None = None):
+        self.k = 2 * math.pi / wavelength
+        self.a = amplitude if amplitude is not None else 1 / (1 - math.cos(math.pi / wavelength))
+        self.domain = (-wavelength / 2, wavelength / 2)
+
+    def b(self, y):
+        return self.a * (1 - np.cos(self.k * np.asarray(y)))
+
+    def b_y(self, y):
+        return self.a * self.k * np.sin(self.k * np.asarray(y))
+
+    def b_yy(self, y):
+        return self.a * self.k**2 * np.cos(self.k * np.asarray(y))
+
+
+class Power(Channel):
+    """b = D |y / L|^n; dimensionless: D = 1, L = 1/2, so b = |2 y|^n. Needs n >= 2."""
+
+    name = "power"
+    symmetric = True
+
+    def __init__(self, exponent: float, depth: float = 1.0, half_width: float = 0.5):
+        self.n, self.depth, self.half = exponent, depth, half_width
+
+    def b(self, y):
+        return self.depth * np.abs(np.asarray(y) / self.half) ** self.n
+
+    def b_y(self, y):
+        y = np.asarray(y, dtype=float)
+        return self.depth * self.n / self.half * np.abs(y / self.half) ** (self.n - 1) * np.sign(y)
+
+    def b_yy(self, y):
+        y = np.asarray(y, dtype=float)
+        n = self.n
+        return self.depth * n * (n - 1) / self.half**2 * np.abs(y / self.half) ** (n - 2)
+
+
+class Flat(Channel):
+    """Unbounded flat bed b = 0 of depth 1 (laterally periodic, no contact lines)."""
+
+    name = "flat"
+    symmetric = True
+    bounded = False
+
+    def b(self, y):
+        return np.zeros_like(np.asarray(y, dtype=float))
+
+    b_y = b
+    b_yy = b
+
+
+class Table(Channel):
+    """A measured section: columns ``y,b``, smoothed by a cubic smoothing spline.
+
+    ``smoothing`` is the spline's penalty lambda (None: chosen by generalised
+    cross-validation). The spline gives robust first and second derivatives.
+    """
+
+    name = "table"
+
+    def __init__(self, y, b, smoothing: float | None = None, source: str = "table"):
+        y = np.asarray(y, dtype=float)
+        b = np.asarray(b, dtype=float)
+        self.source = source
+        self.spline = make_smoothing_spline(y, b, lam=smoothing)
+        self.d1 = self.spline.derivative(1)
+        self.d2 = self.spline.derivative(2)
+        self.domain = (float(y[0]), float(y[-1]))
+        self.y_data, self.b_data = y, b
+        k = int(np.argmin(self.spline(y)))
+        lo, hi = y[max(k - 1, 0)], y[min(k + 1, y.size - 1)]
+        res = minimize_scalar(lambda t: float(self.spline(t)), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12 * max(1.0, abs(y[-1] - y[0]))})
+        self.y_bottom = float(res.x)
+        if self.y_bottom <= y[0] or self.y_bottom >= y[-1] or k in (0, y.size - 1):
+            raise InputError(
+                f"{source}: the lowest point of the section lies at its end (y = {y[k]:g}); the "
+                "table must span the whole wetted section, rising on both sides",
+                key="channel.file",
+            )
+
+    def b(self, y):
+        return self.spline(np.asarray(y, dtype=float))
+
+    def b_y(self, y):
+        return self.d1(np.asarray(y, dtype=float))
+
+    def b_yy(self, y):
+        return self.d2(np.asarray(y, dtype=float))
+
+
+def read_table(path: Path, key: str = "channel.file") -> tuple[np.ndarray, np.ndarray]:
+    """Read a ``y,b`` CSV, checking columns, numbers and monotonic y."""
+    if not path.is_file():
+        raise InputError(f"file = '{path.name}': no such file (looked in {path.parent.name}/)", key=key)
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise InputError(f"{path.name} is empty", key=key)
+    header = [h.strip() for h in rows[0]]
+    for col in ("y", "b"):
+        if col not in header:
+            raise InputError(f"{path.name} has columns {header}; it needs 'y' and 'b'", key=key)
+    iy, ib = header.index("y"), header.index("b")
+    try:
+        data = np.array([[float(r[iy]), float(r[ib])] for r in rows[1:]])
+    except (ValueError, IndexError) as exc:
+        raise InputError(f"{path.name}: a row is not two numbers ({exc})", key=key) from None
+    if data.shape[0] < 7:
+        raise InputError(f"{path.name} has {data.shape[0]} rows; at least 7 are needed", key=key)
+    if not np.all(np.isfinite(data)):
+        raise InputError(f"{path.name} contains NaN or infinite values", key=key)
+    if not np.all(np.diff(data[:, 0]) > 0):
+        raise InputError(f"{path.name}: column y must be strictly increasing", key=key)
+    return data[:, 0], data[:, 1]
+
+
+@dataclass
+class ScaledChannel(Channel):
+    """b~(y~) = (b(W y~) - b_ref) / H: a dimensional channel in the paper's units."""
+
+    base: Channel
+    W: float
+    H: float
+    b_ref: float
+
+    def __post_init__(self):
+        self.name = self.base.name
+        self.symmetric = self.base.symmetric
+        self.bounded = self.base.bounded
+        self.y_bottom = self.base.y_bottom / self.W
+        lo, hi = self.base.domain
+        self.domain = (lo / self.W, hi / self.W)
+
+    def b(self, y):
+        return (self.base.b(self.W * np.asarray(y)) - self.b_ref) / self.H
+
+    def b_y(self, y):
+        return self.base.b_y(self.W * np.asarray(y)) * self.W / self.H
+
+    def b_yy(self, y):
+        return self.base.b_yy(self.W * np.asarray(y)) * self.W**2 / self.H
+
+
+def make_channel(table: dict, dimensional: bool, case_dir: Path) -> Channel:
+    """Build a channel from a validated ``[channel]`` table."""
+    shape = table["shape"]
+    if shape == "parabola":
+        return Parabola(table["radius_m"]) if dimensional else Parabola()
+    if shape == "polynomial":
+        return Polynomial(table["coefficients"])
+    if shape == "cosine":
+        if dimensional:
+            return Cosine(table["wavelength_m"], table["amplitude_m"])
+        return Cosine(table["wavelength"])
+    if shape == "power":
+        if dimensional:
+            return Power(table["exponent"], table["depth_m"], table["half_width_m"])
+        return Power(table["exponent"])
+    if shape == "flat":
+        return Flat()
+    path = case_dir / table["file"]
+    y, b = read_table(path)
+    return Table(y, b, table.get("smoothing"), source=path.name)

@@ -1,0 +1,106 @@
+"""Command line: ``fvsolver run|asymptotic|compare|sweep|infer|check`` (interface.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from . import __version__
+from .case import dump_toml, load_case
+from .errors import EXIT_INPUT, InputError, SolverError
+from .pipeline import Log, format_numbers, output_dir, run_asymptotic, write_resolved
+
+
+def _case_args(p: argparse.ArgumentParser, out: bool = True) -> None:
+    p.add_argument("case_dir", metavar="CASE_DIR", help="directory holding case.toml")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case value, e.g. --set grid.ny=64 (value parsed as TOML)")
+    if out:
+        p.add_argument("--out", metavar="DIR", help="output folder (default CASE_DIR/output)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fvsolver",
+        description="Steady dense granular flow in a channel with a second-order mu(I) "
+                    "rheology: shallow asymptotics and full solver.")
+    parser.add_argument("--version", action="version", version=f"fvsolver {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="solve with [solver].method; also writes asymptotic.nc")
+    _case_args(p)
+    p.add_argument("--resume", action="store_true", help="continue from OUT/restart.nc")
+    p.add_argument("--quiet", action="store_true", help="no progress on the terminal")
+
+    p = sub.add_parser("asymptotic", help="write the section-4 asymptotic solution only")
+    _case_args(p)
+    p.add_argument("--quiet", action="store_true")
+
+    p = sub.add_parser("compare", help="run both solvers and write their differences")
+    _case_args(p)
+
+    p = sub.add_parser("check", help="validate a case; print it resolved and its numbers")
+    _case_args(p, out=False)
+
+    p = sub.add_parser("infer", help="infer I, mu1 and N2 from measured surface profiles")
+    from .inverse import add_arguments  # local: keeps `check` start-up light
+
+    add_arguments(p)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return _dispatch(args)
+    except InputError as exc:
+        print(f"fvsolver: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except SolverError as exc:
+        print(f"fvsolver: solver error: {exc}", file=sys.stderr)
+        return exc.exit_code
+
+
+def _dispatch(args) -> int:
+    if args.command == "infer":
+        from .inverse import main_infer
+
+        return main_infer(args)
+    case = load_case(args.case_dir, args.overrides)
+    if args.command == "check":
+        print(dump_toml(case.resolved, header=f"resolved case {case.file}"))
+        print(format_numbers(case))
+        return 0
+    if args.command == "compare":
+        raise InputError("compare needs the full solver, which this version does not have yet; "
+                         "allowed now: fvsolver asymptotic", key="command")
+    out = output_dir(case, args.out)
+    log = Log(out / "log.txt", quiet=getattr(args, "quiet", False))
+    try:
+        log(f"fvsolver {__version__} {args.command} {case.file}")
+        write_resolved(case, out)
+        if args.command == "asymptotic":
+            run_asymptotic(case, out, log)
+            return 0
+        # run
+        if case.method == "full":
+            raise InputError(
+                "'full' is not available in this version of fvsolver (the full solver is "
+                "being built); allowed: 'asymptotic' (set [solver] method = \"asymptotic\" "
+                "or --set solver.method=asymptotic)", key="solver.method")
+        run_asymptotic(case, out, log)
+        return 0
+    finally:
+        log.close()
+
+
+def entry() -> None:  # console script
+    sys.exit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+
+
+__all__ = ["main", "build_parser", "EXIT_INPUT"]

@@ -1,0 +1,37 @@
+"""Errors that the command line turns into exit codes."""
+
+from __future__ import annotations
+
+EXIT_OK = 0
+EXIT_INPUT = 2
+EXIT_SOLVER = 3
+
+
+class InputError(ValueError):
+    """Invalid input: a case file, a command-line value or a data file (exit code 2).
+
+    ``str(err)`` reads ``FILE: KEY: MESSAGE``; the message gives the value and what is
+    allowed. ``file`` may be filled in later by whoever knows it (the case loader).
+    """
+
+    exit_code = EXIT_INPUT
+
+    def __init__(self, message: str, *, file: str | None = None, key: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.file = file
+        self.key = key
+
+    def __str__(self) -> str:
+        parts = [p for p in (self.file, self.key) if p]
+        return ": ".join([*parts, self.message])
+
+
+class PhysicsError(InputError):
+    """A well-formed case with no steady uniform flow (still an input error, exit 2)."""
+
+
+class SolverError(RuntimeError):
+    """The solver did not reach a steady state or diverged (exit code 3)."""
+
+    exit_code = EXIT_SOLVER

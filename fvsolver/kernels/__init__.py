@@ -1,0 +1,1 @@
+"""Compiled (numba) kernels: small pure functions over plain arrays, ``cache=True``."""

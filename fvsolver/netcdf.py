@@ -1,0 +1,115 @@
+"""CF-1.11 netCDF output, written atomically (temporary file, then rename).
+
+Layout (interface.md): dimensions ``(sigma, y)``; coordinate variables ``y(y)`` and
+``sigma(sigma)``; the auxiliary coordinate ``z(sigma, y)`` (``coordinates = "z y"`` on every
+field); ``b(y)``, ``s(y)``; fields on ``(sigma, y)``. All values are dimensionless in the
+paper's scaling (3.19)-(3.22).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+import netCDF4
+import numpy as np
+
+from . import __version__
+
+#: long_name and comment of every variable fvsolver writes.
+VARIABLES: dict[str, tuple[str, str]] = {
+    "u": ("downslope velocity, in units of U", ""),
+    "v": ("cross-stream velocity, in units of U", ""),
+    "w": ("slope-normal velocity, in units of U", ""),
+    "p": ("pressure, in units of rho g H cos(theta)", ""),
+    "inertial_number": ("inertial number I = gamma_dot d / sqrt(p / rho_p)",
+                        "unscaled; the paper's I~ of (3.22) is I / I_char"),
+    "u0": ("leading-order downslope velocity u^(0) (4.16)", ""),
+    "p0": ("leading-order pressure p^(0) (4.15)", ""),
+    "v1": ("first-order cross-stream velocity v^(1) (4.25)", "v = epsilon * v1"),
+    "w2": ("second-order normal velocity w^(2) (4.26)-(4.28)", "w = epsilon**2 * w2"),
+    "psi": ("secondary-flow streamfunction psi = int_b^z v1 dz'",
+            "v1 = dpsi/dz, w2 = -dpsi/dy; psi > 0: anticlockwise cell"),
+}
+
+
+def history_line(argv: list[str] | None = None) -> str:
+    args = sys.argv[1:] if argv is None else argv
+    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return f"{stamp} fvsolver {' '.join(args)}".rstrip()
+
+
+def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarray,
+                 s: np.ndarray, fields: dict[str, np.ndarray], attrs: dict) -> Path:
+    """Write one solution file atomically; ``fields`` maps names to (sigma, y) arrays."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    for name, arr in fields.items():
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"refusing to write {path.name}: field {name} has NaN or Inf")
+    try:
+        with netCDF4.Dataset(tmp, "w", format="NETCDF4") as ds:
+            ds.Conventions = "CF-1.11"
+            ds.fvsolver_version = __version__
+            ds.source = "fvsolver"
+            for key, value in attrs.items():
+                ds.setncattr(key, _attr(value))
+            ds.createDimension("sigma", sigma.size)
+            ds.createDimension("y", y.size)
+            v = ds.createVariable("y", "f8", ("y",))
+            v.long_name = "cross-stream position of the column centres, in units of W"
+            v.units = "1"
+            v.axis = "X"
+            v[:] = y
+            v = ds.createVariable("sigma", "f8", ("sigma",))
+            v.long_name = "terrain-following coordinate sigma = (z - b) / (s - b)"
+            v.units = "1"
+            v.axis = "Z"
+            v.positive = "up"
+            v.comment = "0 on the base, 1 on the free surface"
+            v[:] = sigma
+            z = b[None, :] + sigma[:, None] * (s - b)[None, :]
+            v = ds.createVariable("z", "f8", ("sigma", "y"))
+            v.long_name = "height normal to the slope, in units of H"
+            v.units = "1"
+            v[:] = z
+            for name, long_name in (("b", "channel base height b(y), in units of H"),
+                                    ("s", "free-surface height s(y), in units of H")):
+                v = ds.createVariable(name, "f8", ("y",))
+                v.long_name = long_name
+                v.units = "1"
+                v.coordinates = "y"
+                v[:] = b if name == "b" else s
+            for name, arr in fields.items():
+                v = ds.createVariable(name, "f8", ("sigma", "y"), zlib=True, complevel=4)
+                long_name, comment = VARIABLES.get(name, (name, ""))
+                v.long_name = long_name
+                v.units = "1"
+                v.coordinates = "z y"
+                if comment:
+                    v.comment = comment
+                v[:] = arr
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def _attr(value):
+    if isinstance(value, bool):
+        return int(value)
+    if value is None:
+        return "none"
+    return value
+
+
+def read(path: str | Path) -> tuple[dict[str, np.ndarray], dict]:
+    """All variables (as arrays) and global attributes of a file fvsolver wrote."""
+    with netCDF4.Dataset(path) as ds:
+        data = {name: np.array(var[:]) for name, var in ds.variables.items()}
+        attrs = {k: ds.getncattr(k) for k in ds.ncattrs()}
+    return data, attrs

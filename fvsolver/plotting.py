@@ -1,0 +1,104 @@
+"""Figures in the style of the paper: fields on z(sigma, y) with surface (red) and base
+(brown) lines, velocity profiles, and streamlines of the secondary flow."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+SURFACE = dict(color="tab:red", lw=1.5)
+BASE = dict(color="saddlebrown", lw=1.5)
+
+
+def _lines(ax, y, b, s):
+    ax.plot(y, s, **SURFACE)
+    ax.plot(y, b, **BASE)
+
+
+def _field(ax, y, z, f, cmap="viridis", symmetric=False, label=""):
+    kw = {}
+    if symmetric:
+        lim = float(np.max(np.abs(f))) or 1.0
+        kw = dict(vmin=-lim, vmax=lim)
+    mesh = ax.pcolormesh(np.broadcast_to(y, z.shape), z, f, shading="gouraud", cmap=cmap,
+                         rasterized=True, **kw)
+    plt.colorbar(mesh, ax=ax, label=label, fraction=0.046, pad=0.02)
+    return mesh
+
+
+def _stream(ax, y, z, psi):
+    """Streamlines as contours of psi: solid clockwise (psi < 0), dashed anticlockwise."""
+    lim = float(np.max(np.abs(psi)))
+    if lim == 0:
+        return
+    levels = np.linspace(-lim, lim, 14)[1:-1]
+    levels = levels[np.abs(levels) > 1e-3 * lim]
+    yy = np.broadcast_to(y, z.shape)
+    neg, pos = levels[levels < 0], levels[levels > 0]
+    if neg.size:
+        ax.contour(yy, z, psi, levels=neg, colors="k", linewidths=0.7, linestyles="solid")
+    if pos.size:
+        ax.contour(yy, z, psi, levels=pos, colors="k", linewidths=0.7, linestyles="dashed")
+
+
+def figure_base_flow(path: Path, y, z, b, s, u, title: str = "") -> Path:
+    """Paper figure 3: u0 on the section, surface velocity on top, profiles on the left."""
+    fig = plt.figure(figsize=(9, 5.5), layout="constrained")
+    gs = fig.add_gridspec(2, 2, width_ratios=[1, 4], height_ratios=[1, 2.5])
+    ax = fig.add_subplot(gs[1, 1])
+    _field(ax, y, z, u, cmap="viridis", label=r"$\tilde u^{(0)}$")
+    _lines(ax, y, b, s)
+    ax.set_xlabel(r"$\tilde y$")
+    ax.set_ylabel(r"$\tilde z$")
+    top = fig.add_subplot(gs[0, 1], sharex=ax)
+    top.plot(y, u[-1], color="tab:red", label="surface")
+    j_c = int(np.argmax(s - b))
+    top.axvline(y[j_c], color="k", ls="--", lw=0.8)
+    top.set_ylabel(r"$\tilde u$ at surface")
+    top.tick_params(labelbottom=False)
+    left = fig.add_subplot(gs[1, 0], sharey=ax)
+    for frac, ls in ((0.0, "-"), (0.5, "--")):
+        j = int(round(j_c + frac * (len(y) - 1 - j_c)))
+        left.plot(u[:, j], z[:, j], ls=ls, color="k", label=rf"$\tilde y$ = {y[j]:.2f}")
+        ax.axvline(y[j], color="w", ls=ls, lw=0.8)
+    left.set_xlabel(r"$\tilde u$")
+    left.legend(fontsize=7)
+    left.invert_xaxis()
+    if title:
+        fig.suptitle(title)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def figure_secondary_flow(path: Path, y, z, b, s, v, w, psi, labels=("v", "w"),
+                          title: str = "") -> Path:
+    """Paper figure 4: cross-stream and normal velocities with streamlines of psi."""
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, layout="constrained")
+    for ax, f, lab, tag in zip(axes, (v, w), labels, "ab"):
+        _field(ax, y, z, f, cmap="RdBu_r", symmetric=True, label=lab)
+        _stream(ax, y, z, psi)
+        _lines(ax, y, b, s)
+        ax.set_ylabel(r"$\tilde z$")
+        ax.set_title(f"({tag})", loc="left")
+    axes[-1].set_xlabel(r"$\tilde y$")
+    if title:
+        fig.suptitle(title)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def asymptotic_figures(directory: Path, y, z, b, s, fields: dict, title: str = "") -> list[Path]:
+    directory.mkdir(parents=True, exist_ok=True)
+    return [
+        figure_base_flow(directory / "asymptotic_u0.png", y, z, b, s, fields["u0"], title),
+        figure_secondary_flow(directory / "asymptotic_secondary.png", y, z, b, s,
+                              fields["v1"], fields["w2"], fields["psi"],
+                              labels=(r"$\tilde v^{(1)}$", r"$\tilde w^{(2)}$"), title=title),
+    ]
