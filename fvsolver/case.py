@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from .channel import SHAPE_PARAMETERS, Channel, make_channel
-from .errors import InputError
+from .errors import InputError, PhysicsError
 from .rheology import Rheology, SteadyState, make_rheology
 from .scales import Scales, dimensional_scales, nondimensionalise
 
@@ -184,6 +184,7 @@ class Case:
     I_char: float
     steady: SteadyState
     scales: Scales | None
+    I_char_note: str = "mu1^-1(tan theta), eq. (3.15)"
 
     @property
     def title(self) -> str:
@@ -328,8 +329,15 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
     resolved["rheology"] = {k: getattr(rheology, k).to_dict() for k in RHEOLOGY_KEYS}
 
     theta = math.radians(flow["theta_deg"])
-    i_char = rheology.characteristic_inertial_number(theta)
     steady = rheology.steady_inertial_number(theta)
+    try:
+        i_char = rheology.characteristic_inertial_number(theta)
+        i_char_note = "mu1^-1(tan theta), eq. (3.15)"
+    except PhysicsError:
+        # a steady flow exists (C != 1 moves I0) although mu1 never equals tan(theta)
+        i_char = steady.I0
+        i_char_note = ("I0 of (4.13): mu1(I) = tan(theta) has no root, so (3.15) cannot "
+                       "define the scale")
     channel_input = make_channel(channel_table, dimensional, directory)
     if dimensional:
         if channel_table["shape"] == "flat":
@@ -346,7 +354,8 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
         epsilon, froude = flow["epsilon"], flow["froude"]
     return Case(directory=directory, file=file, resolved=resolved, dimensional=dimensional,
                 channel=channel, channel_input=channel_input, rheology=rheology, theta=theta,
-                epsilon=epsilon, froude=froude, I_char=i_char, steady=steady, scales=scales)
+                epsilon=epsilon, froude=froude, I_char=i_char, steady=steady, scales=scales,
+                I_char_note=i_char_note)
 
 
 def _resolve_channel(table: dict, dimensional: bool) -> dict:

@@ -68,7 +68,8 @@ class Channel:
         Searched outward from the lowest point, so a wetted region is always one interval.
         """
         if not level > self.b_bottom:
-            raise InputError(f"fill level {level:g} is not above the channel bottom {self.b_bottom:g}")
+            raise InputError(f"fill level {level:g} is not above the channel bottom "
+                             f"{self.b_bottom:g}")
         return self._crossing(level, -1), self._crossing(level, +1)
 
     def _crossing(self, level: float, direction: int) -> float:
@@ -248,7 +249,8 @@ class Table(Channel):
 def read_table(path: Path, key: str = "channel.file") -> tuple[np.ndarray, np.ndarray]:
     """Read a ``y,b`` CSV, checking columns, numbers and monotonic y."""
     if not path.is_file():
-        raise InputError(f"file = '{path.name}': no such file (looked in {path.parent.name}/)", key=key)
+        raise InputError(f"file = '{path.name}': no such file (looked in {path.parent.name}/)",
+                         key=key)
     with path.open(newline="") as fh:
         rows = list(csv.reader(fh))
     rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import netCDF4
@@ -37,7 +37,7 @@ VARIABLES: dict[str, tuple[str, str]] = {
 
 def history_line(argv: list[str] | None = None) -> str:
     args = sys.argv[1:] if argv is None else argv
-    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    stamp = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     return f"{stamp} fvsolver {' '.join(args)}".rstrip()
 
 

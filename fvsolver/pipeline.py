@@ -76,6 +76,7 @@ def asymptotic_attributes(case: Case, sol: Asymptotic) -> dict:
     attrs = case_attributes(case)
     attrs.update(sol.summary())
     attrs["inertial_number_roots"] = sol.steady.note
+    attrs["I_char_definition"] = case.I_char_note
     if case.scales is not None:
         attrs["width_m"] = sol.width * case.scales.W
     return attrs
@@ -108,4 +109,5 @@ def format_numbers(case: Case) -> str:
     for key, value in case.numbers().items():
         rows.append(f"{key:>14} = {value:.8g}" if math.isfinite(value) else f"{key:>14} = {value}")
     rows.append(f"{'I0 roots':>14} : {case.steady.note}")
+    rows.append(f"{'I_char':>14} : {case.I_char_note}")
     return "\n".join(rows)

@@ -352,7 +352,8 @@ class SteadyState:
         if not self.other_roots:
             return "unique root"
         return (
-            f"{len(self.roots)} roots of mu1/C = tan(theta): {', '.join(f'{r:.6g}' for r in self.roots)};"
+            f"{len(self.roots)} roots of mu1/C = tan(theta): "
+            f"{', '.join(f'{r:.6g}' for r in self.roots)};"
             f" using I0 = {self.I0:.6g} (mu1/C rising through tan(theta))"
         )
 

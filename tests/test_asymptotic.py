@@ -71,7 +71,8 @@ def test_continuity_w2_equals_minus_integral_of_dv1_dy(scene):
     scale = np.max(np.abs(sol.w2(ys, zs)))
     for y, z in zip(ys, zs):
         b = float(sol.channel.b(y))
-        integral, _ = quad(lambda zz: float(_dy(sol.v1, y, zz)), b, z, epsabs=0, epsrel=1e-11)
+        integral, _ = quad(lambda zz, y=y: float(_dy(sol.v1, y, zz)), b, z, epsabs=0,
+                           epsrel=1e-11)
         assert float(sol.w2(y, z)) == pytest.approx(-integral, abs=_tol(name) * scale)
 
 
@@ -90,8 +91,8 @@ def test_zero_cross_stream_flux(scene):
     name, sol, ys, _ = scene
     for y in ys:
         b, s = float(sol.channel.b(y)), float(sol.s(y))
-        size, _ = quad(lambda z: abs(float(sol.v1(y, z))), b, s, epsabs=0, epsrel=1e-12)
-        flux, _ = quad(lambda z: float(sol.v1(y, z)), b, s, epsabs=1e-13 * size, epsrel=0)
+        size, _ = quad(lambda z, y=y: abs(float(sol.v1(y, z))), b, s, epsabs=0, epsrel=1e-12)
+        flux, _ = quad(lambda z, y=y: float(sol.v1(y, z)), b, s, epsabs=1e-13 * size, epsrel=0)
         assert abs(flux) < 1e-10 * size
         assert abs(float(sol.cross_stream_flux(y))) < 1e-12 * size
 

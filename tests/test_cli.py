@@ -1,0 +1,215 @@
+"""The command line: outputs of a run, the resolved case, and every kind of bad input."""
+
+import math
+import subprocess
+import sys
+import textwrap
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from fvsolver import netcdf
+from fvsolver.case import load_case
+from fvsolver.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+GOOD = textwrap.dedent("""\
+    title = "test case"
+    [channel]
+    shape = "parabola"
+    [flow]
+    theta_deg = 29.0
+    epsilon = 0.09
+    [rheology]
+    mu1 = { law = "jop", mu_s = 0.382, mu_2 = 0.643, I_0 = 0.279 }
+    N1 = { law = "constant", value = 0.1 }
+    N2 = { law = "constant", value = -0.1 }
+    [grid]
+    ny = 24
+    nsigma = 8
+    [solver]
+    method = "asymptotic"
+    [output]
+    figures = false
+    """)
+
+
+def make_case(tmp_path, text=GOOD, name="case"):
+    d = tmp_path / name
+    d.mkdir()
+    (d / "case.toml").write_text(text)
+    return d
+
+
+def test_asymptotic_writes_everything_and_attributes_match(tmp_path, capsys):
+    d = make_case(tmp_path)
+    assert main(["asymptotic", str(d), "--set", "output.figures=true", "--quiet"]) == 0
+    out = d / "output"
+    for name in ("asymptotic.nc", "case.resolved.toml", "log.txt",
+                 "figures/asymptotic_u0.png", "figures/asymptotic_secondary.png"):
+        assert (out / name).is_file(), name
+    _, attrs = netcdf.read(out / "asymptotic.nc")
+    # independent evaluation: the parabola in closed form
+    c = 1 + 0.2 / 3
+    t = c * math.tan(math.radians(29))
+    i0 = 0.279 * (t - 0.382) / (0.643 - t)
+    i_char = 0.279 * (math.tan(math.radians(29)) - 0.382) / (0.643 - math.tan(math.radians(29)))
+    r = 5 * -0.1 / (5 * -0.1 + 4 * c)
+    fill = (16 * math.sqrt(c) / (math.pi * (i0 / i_char) * (1 - r) ** 2.5)) ** (1 / 3)
+    expected = {"I0": i0, "I_char": i_char, "C": c, "surface_ratio": r, "width": math.sqrt(fill),
+                "y_left": -math.sqrt(fill) / 2, "y_right": math.sqrt(fill) / 2, "flux": 1.0,
+                "epsilon": 0.09, "theta_deg": 29.0, "froude": 0.0}
+    for key, value in expected.items():
+        assert attrs[key] == pytest.approx(value, rel=1e-11), key
+    assert "fvsolver" in attrs["history"] and attrs["title"] == "test case"
+    assert capsys.readouterr().err == ""  # --quiet
+
+
+def test_resolved_case_reproduces_the_run(tmp_path):
+    d = make_case(tmp_path)
+    assert main(["asymptotic", str(d), "--set", "grid.ny=16", "--quiet"]) == 0
+    resolved = (d / "output" / "case.resolved.toml").read_text()
+    data = tomllib.loads(resolved)
+    assert data["grid"]["ny"] == 16
+    assert data["solver"]["tolerance"] == 1e-8  # defaults written out
+    # the resolved file is itself a valid case giving the same numbers
+    e = make_case(tmp_path, resolved, name="again")
+    assert load_case(e).numbers() == load_case(d, ["grid.ny=16"]).numbers()
+
+
+def test_check_prints_the_numbers(tmp_path, capsys):
+    d = make_case(tmp_path)
+    assert main(["check", str(d)]) == 0
+    out = capsys.readouterr().out
+    for key in ("epsilon", "froude", "I_char", "I0", "C", "surface_ratio"):
+        assert key in out
+    assert "1.1284837" in out  # I0 of design fact 4
+
+
+def test_run_with_asymptotic_method(tmp_path):
+    d = make_case(tmp_path)
+    assert main(["run", str(d), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    assert (tmp_path / "o" / "asymptotic.nc").is_file()
+
+
+def test_run_full_is_refused_clearly_for_now(tmp_path, capsys):
+    d = make_case(tmp_path)
+    assert main(["run", str(d), "--set", "solver.method=full", "--quiet"]) == 2
+    assert "solver.method" in capsys.readouterr().err
+
+
+def _replace(old, new):
+    assert old in GOOD
+    return GOOD.replace(old, new)
+
+
+BAD = [
+    ("unknown section", GOOD + "[grdi]\nny = 3\n", "grdi", "did you mean 'grid'"),
+    ("unknown key", _replace("ny = 24", "nyy = 24"), "grid.nyy", "did you mean 'ny'"),
+    ("wrong type", _replace("ny = 24", 'ny = "24"'), "grid.ny", "not an integer"),
+    ("float for int", _replace("ny = 24", "ny = 24.5"), "grid.ny", "not an integer"),
+    ("theta range", _replace("theta_deg = 29.0", "theta_deg = 95.0"), "flow.theta_deg",
+     "(0, 90)"),
+    ("theta missing", _replace("theta_deg = 29.0\n", ""), "flow.theta_deg", "missing"),
+    ("epsilon negative", _replace("epsilon = 0.09", "epsilon = -0.1"), "flow.epsilon",
+     "too small"),
+    ("both modes", _replace("epsilon = 0.09", "epsilon = 0.09\nflux_kg_s = 0.1"),
+     "flow.epsilon", "not both"),
+    ("incomplete dimensional", _replace("epsilon = 0.09", "flux_kg_s = 0.1"),
+     "flow.grain_diameter_m", "needs"),
+    ("neither mode", _replace("epsilon = 0.09\n", ""), "flow.epsilon", "missing"),
+    ("bad shape", _replace('shape = "parabola"', 'shape = "parabol"'), "channel.shape",
+     "did you mean 'parabola'"),
+    ("shape parameter", _replace('shape = "parabola"', 'shape = "parabola"\nexponent = 3.0'),
+     "channel.exponent", "not a parameter of shape 'parabola'"),
+    ("dimensional parameter in dimensionless", _replace('shape = "parabola"',
+     'shape = "parabola"\nradius_m = 0.1'), "channel.radius_m", "dimensionless"),
+    ("power exponent", _replace('shape = "parabola"', 'shape = "power"\nexponent = 1.5'),
+     "channel.exponent", ">= 2"),
+    ("polynomial degree", _replace('shape = "parabola"',
+     'shape = "polynomial"\ncoefficients = [0.0, 1.0]'), "channel.coefficients", "at least 3"),
+    ("polynomial without well", _replace('shape = "parabola"',
+     'shape = "polynomial"\ncoefficients = [0.0, 1.0, -1.0]'), "channel.coefficients",
+     "no local minimum"),
+    ("table missing", _replace('shape = "parabola"', 'shape = "table"\nfile = "none.csv"'),
+     "channel.file", "no such file"),
+    ("missing mu1", _replace('mu1 = { law = "jop", mu_s = 0.382, mu_2 = 0.643, I_0 = 0.279 }\n',
+                             ""), "rheology.mu1", "missing"),
+    ("bad law", _replace('law = "jop"', 'law = "jopp"'), "rheology.mu1", "did you mean 'jop'"),
+    ("unknown rheology key", _replace("N2 =", "N3 = 0.0\nN2 ="), "rheology.N3",
+     "did you mean"),
+    ("N2 too negative", _replace("value = -0.1", "value = -1.2").replace(
+        "theta_deg = 29.0", "theta_deg = 20.0"), "rheology.N2", "5 N2 + 4 C"),
+    ("too steep", _replace("theta_deg = 29.0", "theta_deg = 40.0"), "flow.theta_deg",
+     "no steady uniform flow"),
+    ("too gentle", _replace("theta_deg = 29.0", "theta_deg = 10.0"), "flow.theta_deg",
+     "no steady uniform flow"),
+    ("ny too small", _replace("ny = 24", "ny = 2"), "grid.ny", "ny >= 4"),
+    ("area without value", _replace('method = "asymptotic"',
+     'method = "asymptotic"\ncontrol = "area"'), "solver.area", "needs"),
+    ("method", _replace('method = "asymptotic"', 'method = "exact"'), "solver.method",
+     "one of 'full', 'asymptotic'"),
+    ("figures type", _replace("figures = false", "figures = 1"), "output.figures",
+     "true or false"),
+    ("froude in dimensional", _replace("epsilon = 0.09", "flux_kg_s = 0.085\n"
+     "grain_diameter_m = 1.5e-4\nparticle_density_kg_m3 = 2500.0\nvolume_fraction = 0.6\n"
+     "froude = 1.0"), "flow.froude", "follows from the scales"),
+    ("not toml", GOOD + "x = = 1\n", "case.toml", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("label, text, key, fragment", BAD, ids=[b[0] for b in BAD])
+def test_bad_case_exits_2_naming_file_and_key(tmp_path, capsys, label, text, key, fragment):
+    d = make_case(tmp_path, text)
+    assert main(["check", str(d)]) == 2
+    err = capsys.readouterr().err
+    assert "case.toml" in err
+    assert key in err
+    assert fragment in err
+
+
+@pytest.mark.parametrize("override, key", [("grid.ny", "--set"), ("grid.nx=3", "grid.nx"),
+                                           ("grid.ny=abc", "grid.ny")])
+def test_bad_overrides(tmp_path, capsys, override, key):
+    d = make_case(tmp_path)
+    assert main(["check", str(d), "--set", override]) == 2
+    assert key in capsys.readouterr().err
+
+
+def test_missing_case_directory(tmp_path, capsys):
+    assert main(["check", str(tmp_path / "nothing")]) == 2
+    assert "no case.toml" in capsys.readouterr().err
+
+
+def test_exit_code_of_the_real_process(tmp_path):
+    d = make_case(tmp_path, _replace("ny = 24", "ny = -1"))
+    proc = subprocess.run([sys.executable, "-m", "fvsolver", "check", str(d)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "grid.ny" in proc.stderr and "-1" in proc.stderr
+
+
+@pytest.mark.parametrize("case_dir", sorted(p.parent.name for p in (ROOT / "cases").glob(
+    "*/case.toml")))
+def test_every_shipped_case_solves(tmp_path, case_dir):
+    src = ROOT / "cases" / case_dir
+    assert main(["asymptotic", str(src), "--out", str(tmp_path), "--quiet",
+                 "--set", "output.figures=false", "--set", "grid.ny=16",
+                 "--set", "grid.nsigma=6"]) == 0
+    _, attrs = netcdf.read(tmp_path / "asymptotic.nc")
+    if attrs["channel_shape"] != "flat":  # the flat bed has no flux constraint
+        assert attrs["flux"] == pytest.approx(1.0, rel=1e-9)
+    if "flux_kg_s" in attrs:
+        assert attrs["width_m"] == pytest.approx(attrs["width"] * attrs["W_m"])
+
+
+def test_I_char_falls_back_to_I0_when_mu1_never_reaches_tan_theta(tmp_path, capsys):
+    # tan(20 deg) = 0.364 < mu_s, but C = 4/3 makes mu1/C = tan(theta) solvable
+    d = make_case(tmp_path, _replace("value = -0.1", "value = -1.0").replace(
+        "theta_deg = 29.0", "theta_deg = 20.0"))
+    assert main(["check", str(d)]) == 0
+    out = capsys.readouterr().out
+    assert "I0 of (4.13)" in out
+    case = load_case(d)
+    assert case.I_char == case.steady.I0
