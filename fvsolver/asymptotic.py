@@ -190,13 +190,19 @@ class Asymptotic:
         dy = (self.y_right - self.y_left) / ny
         y = self.y_left + (np.arange(ny) + 0.5) * dy
         sigma = (np.arange(nsigma) + 0.5) / nsigma
+        return self.grid_at(y, sigma)
+
+    def grid_at(self, y: np.ndarray, sigma: np.ndarray) -> Grid:
         b = self.channel.b(y)
-        s = self.s(y) if self.channel.bounded else np.full(ny, self.fill_level)
+        s = self.s(y) if self.channel.bounded else np.full(y.shape, self.fill_level)
         return Grid(y=y, sigma=sigma, b=b, s=s)
 
     def fields(self, ny: int, nsigma: int) -> tuple[Grid, dict[str, np.ndarray]]:
-        """All output fields on the (sigma, y) grid, with v = eps v1, w = eps^2 w2."""
-        g = self.grid(ny, nsigma)
+        """All output fields on the (sigma, y) cell centres, with v = eps v1, w = eps^2 w2."""
+        return self.fields_at(self.grid(ny, nsigma))
+
+    def fields_at(self, g: Grid) -> tuple[Grid, dict[str, np.ndarray]]:
+        """All output fields on any (sigma, y) grid ``g``."""
         yy = np.broadcast_to(g.y, g.z.shape)
         out = {
             "u0": self.u0(yy, g.z),

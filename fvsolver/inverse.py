@@ -151,6 +151,10 @@ class Profile:
 
 def _parse_metadata(value: str):
     try:
+        return int(value)
+    except ValueError:
+        pass
+    try:
         return float(value)
     except ValueError:
         return value.strip()
@@ -478,7 +482,7 @@ def estimate(y, s, b, params: dict, n1: float | None = None, name: str = "profil
                          k_max)
     if i1 - i0 < 3:
         raise _too_few(name, i1 - i0, WET_SIGMAS * sig_h)
-    r1, c1, _, _ = _ols(b[i0:i1], s[i0:i1]) if i1 - i0 >= 3 else (0.0, 0.0, None, 0.0)
+    r1, c1, _, _ = _ols(b[i0:i1], s[i0:i1])
     h_model = c1 - (1 - r1) * b
     k_max = int(np.argmax(h_model))
     depth_max = float(h_model[k_max])
@@ -517,7 +521,8 @@ def estimate(y, s, b, params: dict, n1: float | None = None, name: str = "profil
             "dy, is incomplete; allowed: a profile that includes dry channel (s = b) on both "
             "sides of the flow", file=name, key="column y")
     s_integral = float(trapezoid(depth**2.5, y))
-    w = np.gradient(y) if n > 1 else np.ones(1)  # trapezoid weights, up to the end halves
+    w = np.empty(n)  # trapezoid weights
+    w[1:-1] = 0.5 * (y[2:] - y[:-2])
     w[0], w[-1] = 0.5 * (y[1] - y[0]), 0.5 * (y[-1] - y[-2])
     d15 = depth**1.5
     ds_dc = float(2.5 * trapezoid(d15, y))
@@ -529,10 +534,20 @@ def estimate(y, s, b, params: dict, n1: float | None = None, name: str = "profil
     inert = inertial_number(s_integral, c, params)
     mu1 = c * math.tan(math.radians(params["theta_deg"]))
     wet = np.nonzero(depth > 0)[0]
-    yl, yr = _contact(y, depth, wet[0], -1), _contact(y, depth, wet[-1], +1)
+    h_fit = c_reg - (1 - r_reg) * b  # unclipped, to interpolate the contact lines
+    yl, yr = _contact(y, h_fit, wet[0], -1), _contact(y, h_fit, wet[-1], +1)
+    # deepest point from the smoothed base (the maximum over noisy points is biased high)
+    max_depth = float(c_reg - (1 - r_reg) * np.min(smooth_base(b)))
     return Estimate(sig_s, sig_b, threshold, i0, i1, r_reg, c_reg, cov_reg, rms_reg, par,
                     cov_par, (rms_s, rms_b), s_integral, ds_dr, ds_dc, var_s_base, r_reg, n2,
-                    c, inert, mu1, n2_par, float(depth.max()), yl, yr)
+                    c, inert, mu1, n2_par, max_depth, yl, yr)
+
+
+def smooth_base(b: np.ndarray) -> np.ndarray:
+    """b smoothed by a cubic Savitzky-Golay filter over ~31 points (for the bootstrap model
+    and the reported maximum depth; the estimates use the data)."""
+    win = min(31, b.size if b.size % 2 else b.size - 1)
+    return savgol_filter(b, win, 3) if win > 3 else b.copy()
 
 
 def _contact(y, depth, k, direction):
@@ -587,8 +602,7 @@ def bootstrap_std(y, s, b, est: Estimate, params: dict, n1: float | None, sample
     deviations and the number of samples that failed (e.g. too few wetted points).
     """
     rng = np.random.default_rng(seed)
-    win = min(31, y.size - (1 - y.size % 2))
-    b_model = savgol_filter(b, win, 3) if win > 3 else b.copy()
+    b_model = smooth_base(b)
     s_model = b_model + np.clip(est.c_reg - (1 - est.r_reg) * b_model, 0.0, None)
     draws: dict[str, list[float]] = {}
     failed = 0
@@ -623,11 +637,15 @@ def pointwise_gradients(y, s, b, est: Estimate) -> dict[str, np.ndarray]:
     by = savgol_filter(bw, win, 2, deriv=1, delta=dy)
     gain = float(np.sqrt(np.sum(savgol_coeffs(win, 2, deriv=1, delta=dy) ** 2)))
     noise_by = gain * est.sigma_b
+    noise_sy = gain * est.sigma_s
     ok = np.abs(by) > 5 * noise_by + 1e-12 * float(np.max(np.abs(by)))
+    # and where the ratio's own noise is below max(|r|, 0.05) (near y0 it is dominated by
+    # the noise of s_y divided by a small b_y)
+    ok &= np.hypot(noise_sy, est.r * noise_by) < max(abs(est.r), 0.05) * np.abs(by)
     ratio = np.full(n, np.nan)
     ratio[ok] = sy[ok] / by[ok]
     return {"y": yw, "s_y": sy, "b_y": by, "ratio": ratio, "window": win,
-            "noise_s_y": gain * est.sigma_s, "noise_b_y": noise_by}
+            "noise_s_y": noise_sy, "noise_b_y": noise_by}
 
 
 # ---- forward model ------------------------------------------------------------------------
@@ -753,10 +771,20 @@ def infer_profile(profile: Profile, n1: float | None = None, bootstrap: int = 20
 
 
 # ---- writing ------------------------------------------------------------------------------
+def _current_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _current_umask()
+
+
 def _atomic_write(path: Path, writer, binary: bool = False) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
         with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8",
                                                                             "newline": ""})) as fh:
             writer(fh)
@@ -885,7 +913,8 @@ def figure_profile(path: Path, profile: Profile, est: Estimate, rec: dict) -> Pa
     ax.set_ylabel("r")
     ax.set_xlabel("y (mm)")
     ax.legend(fontsize=8)
-    ax.set_title("(c)", loc="left")
+    ax.set_title(r"(c)  shown where $|b_y|$ > 5 noise and the noise of $s_y/b_y$ < "
+                 r"max(|r|, 0.05)", loc="left", fontsize=9)
     p = profile.params
     fig.suptitle(f"{Path(profile.path).name}: θ = {p['theta_deg']:g}°, "
                  f"Q = {p['flux_kg_s'] * 1e3:.4g} g/s; I = {est.I:.3f}, N2 = {est.N2:.4f} "

@@ -62,7 +62,6 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
             v = ds.createVariable("y", "f8", ("y",))
             v.long_name = "cross-stream position of the column centres, in units of W"
             v.units = "1"
-            v.axis = "X"
             v[:] = y
             v = ds.createVariable("sigma", "f8", ("sigma",))
             v.long_name = "terrain-following coordinate sigma = (z - b) / (s - b)"

@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from . import netcdf, plotting
 from .asymptotic import Asymptotic, solve_asymptotic
 from .case import Case, dump_toml
@@ -98,8 +100,11 @@ def run_asymptotic(case: Case, out: Path, log: Log, figures: bool | None = None)
         figures = case.resolved["output"]["figures"]
     if figures:
         title = case.title or case.directory.name
-        for p in plotting.asymptotic_figures(out / "figures", grid.y, grid.z, grid.b, grid.s,
-                                             fields, title):
+        # figures on a finer grid reaching the base, the surface and the contact lines
+        fine, fine_fields = sol.fields_at(sol.grid_at(np.linspace(sol.y_left, sol.y_right, 241),
+                                                      np.linspace(0.0, 1.0, 61)))
+        for p in plotting.asymptotic_figures(out / "figures", fine.y, fine.z, fine.b, fine.s,
+                                             fine_fields, title):
             log(f"wrote {p}")
     return sol
 
