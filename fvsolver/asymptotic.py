@@ -101,6 +101,8 @@ class Asymptotic:
     # ---- surface -------------------------------------------------------------------------
     def s(self, y):
         b = self.channel.b(y)
+        if not self.channel.bounded:  # flat bed: depth 1 everywhere
+            return np.full_like(np.asarray(b, dtype=float), self.fill_level)
         return self.r * (b - self.fill_level) + self.fill_level
 
     def s_y(self, y):
@@ -193,9 +195,7 @@ class Asymptotic:
         return self.grid_at(y, sigma)
 
     def grid_at(self, y: np.ndarray, sigma: np.ndarray) -> Grid:
-        b = self.channel.b(y)
-        s = self.s(y) if self.channel.bounded else np.full(y.shape, self.fill_level)
-        return Grid(y=y, sigma=sigma, b=b, s=s)
+        return Grid(y=y, sigma=sigma, b=self.channel.b(y), s=self.s(y))
 
     def fields(self, ny: int, nsigma: int) -> tuple[Grid, dict[str, np.ndarray]]:
         """All output fields on the (sigma, y) cell centres, with v = eps v1, w = eps^2 w2."""

@@ -8,7 +8,14 @@ import sys
 from . import __version__
 from .case import dump_toml, load_case
 from .errors import EXIT_INPUT, InputError, SolverError
-from .pipeline import Log, format_numbers, output_dir, run_asymptotic, write_resolved
+from .pipeline import (
+    Log,
+    format_numbers,
+    output_dir,
+    run_asymptotic,
+    run_full,
+    write_resolved,
+)
 
 
 def _case_args(p: argparse.ArgumentParser, out: bool = True) -> None:
@@ -83,13 +90,10 @@ def _dispatch(args) -> int:
         if args.command == "asymptotic":
             run_asymptotic(case, out, log)
             return 0
-        # run
-        if case.method == "full":
-            raise InputError(
-                "'full' is not available in this version of fvsolver (the full solver is "
-                "being built); allowed: 'asymptotic' (set [solver] method = \"asymptotic\" "
-                "or --set solver.method=asymptotic)", key="solver.method")
+        # run: the asymptotic solution always, then the chosen method
         run_asymptotic(case, out, log)
+        if case.method == "full":
+            run_full(case, out, log)
         return 0
     finally:
         log.close()

@@ -36,7 +36,6 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import trapezoid
 from scipy.optimize import least_squares
-from scipy.signal import savgol_coeffs, savgol_filter
 
 from . import __version__
 from .errors import InputError
@@ -437,11 +436,13 @@ def estimate(y, s, b, params: dict, n1: float | None = None, name: str = "profil
        is the noise of the measured depth s - b.
     2. Checks: s - b < -(5 sigma_h + 1e-9 max|b|) anywhere is an input error (the surface
        below the base by far more than the noise); small negative depths are noise.
-    3. First pass: the measured depth smoothed over 7 points; the contiguous run around its
-       maximum where it exceeds max(3 sigma_h, 0.1 max depth); regression of s on b there.
+    3. First pass: the contiguous run around the maximum of the measured depth smoothed over
+       7 points where both it and the measured depth exceed max(3 sigma_h, 0.1 max depth);
+       regression of s on b there.
     4. Wetted region: the contiguous run around the deepest point where the depth predicted
-       by the first pass, c - (1 - r) b, exceeds the threshold t = max(3 sigma_h,
-       1e-3 max depth). Selecting on the predicted depth (which depends on the data only
+       by the previous regression, c - (1 - r) b, exceeds the threshold t = max(3 sigma_h,
+       1e-3 max depth); regression again, repeated until the region no longer changes (at
+       most 4 times). Selecting on the predicted depth (which depends on the data only
        through two global numbers and on the low-noise b) rather than on each point's own
        measured s - b avoids keeping points because their noise is positive, which would
        bias the fits. Fewer than 10 points is an input error.
@@ -478,16 +479,20 @@ def estimate(y, s, b, params: dict, n1: float | None = None, name: str = "profil
             f"(max of s - b, smoothed over {width} points, is {depth_max:.3g} m; 3 sigma = "
             f"{WET_SIGMAS * sig_h:.3g} m); allowed: a profile across a flowing layer",
             file=name, key="column s")
-    i0, i1 = _run_around(h_smooth > max(WET_SIGMAS * sig_h, FIRST_PASS_FRACTION * depth_max),
-                         k_max)
+    t1 = max(WET_SIGMAS * sig_h, FIRST_PASS_FRACTION * depth_max)
+    i0, i1 = _run_around((h_smooth > t1) & (h > t1), k_max)
     if i1 - i0 < 3:
-        raise _too_few(name, i1 - i0, WET_SIGMAS * sig_h)
-    r1, c1, _, _ = _ols(b[i0:i1], s[i0:i1])
-    h_model = c1 - (1 - r1) * b
-    k_max = int(np.argmax(h_model))
-    depth_max = float(h_model[k_max])
-    threshold = max(WET_SIGMAS * sig_h, WET_FLOOR * depth_max)
-    i0, i1 = _run_around(h_model > threshold, k_max)
+        raise _too_few(name, i1 - i0, t1)
+    region = (i0, i1)
+    for _ in range(4):  # re-select on the predicted depth until the region is stable
+        r1, c1, _, _ = _ols(b[i0:i1], s[i0:i1])
+        h_model = c1 - (1 - r1) * b
+        k_max = int(np.argmax(h_model))
+        threshold = max(WET_SIGMAS * sig_h, WET_FLOOR * float(h_model[k_max]))
+        i0, i1 = _run_around(h_model > threshold, k_max)
+        if i1 - i0 < 3 or (i0, i1) == region:
+            break
+        region = (i0, i1)
     if i1 - i0 < MIN_WETTED:
         raise _too_few(name, i1 - i0, threshold)
     yw, sw, bw = y[i0:i1], s[i0:i1], b[i0:i1]
@@ -546,6 +551,8 @@ def estimate(y, s, b, params: dict, n1: float | None = None, name: str = "profil
 def smooth_base(b: np.ndarray) -> np.ndarray:
     """b smoothed by a cubic Savitzky-Golay filter over ~31 points (for the bootstrap model
     and the reported maximum depth; the estimates use the data)."""
+    from scipy.signal import savgol_filter  # local: keeps `fvsolver` start-up light
+
     win = min(31, b.size if b.size % 2 else b.size - 1)
     return savgol_filter(b, win, 3) if win > 3 else b.copy()
 
@@ -611,7 +618,7 @@ def bootstrap_std(y, s, b, est: Estimate, params: dict, n1: float | None, sample
         b_star = b_model + est.sigma_b * rng.standard_normal(y.size)
         try:
             e = estimate(y, s_star, b_star, params, n1, name=name)
-        except (InputError, ValueError, np.linalg.LinAlgError):
+        except (InputError, ValueError, ArithmeticError, np.linalg.LinAlgError):
             failed += 1
             continue
         for k, v in e.scalars().items():
@@ -628,6 +635,7 @@ def bootstrap_std(y, s, b, est: Estimate, params: dict, n1: float | None, sample
 def pointwise_gradients(y, s, b, est: Estimate) -> dict[str, np.ndarray]:
     """s_y, b_y by local quadratic regression (Savitzky-Golay) over the wetted region and the
     ratio r(y) = s_y / b_y where |b_y| > 5 times its noise (nan elsewhere)."""
+    from scipy.signal import savgol_coeffs, savgol_filter
     yw, sw, bw = y[est.i0:est.i1], s[est.i0:est.i1], b[est.i0:est.i1]
     n = yw.size
     win = max(5, (n // 8) | 1)

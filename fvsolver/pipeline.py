@@ -13,6 +13,8 @@ import numpy as np
 from . import netcdf, plotting
 from .asymptotic import Asymptotic, solve_asymptotic
 from .case import Case, dump_toml
+from .column import solve_column
+from .errors import InputError
 
 
 class Log:
@@ -107,6 +109,51 @@ def run_asymptotic(case: Case, out: Path, log: Log, figures: bool | None = None)
                                              fine_fields, title):
             log(f"wrote {p}")
     return sol
+
+
+def run_full(case: Case, out: Path, log: Log) -> None:
+    """The full solver. Today: the flat bed, where the full problem is one column exactly.
+
+    On a flat, laterally periodic bed every y-derivative vanishes, so continuity and no slip
+    give w = 0, the cross-stream balance gives v = 0, and the steady state is the column
+    problem of :mod:`fvsolver.column` for any rheology and Froude number.
+    """
+    if case.channel.bounded:
+        raise InputError(
+            f"method 'full' is available for the 'flat' channel only in this version (the "
+            f"two-dimensional solver is being built); got shape "
+            f"'{case.resolved['channel']['shape']}'; allowed: 'asymptotic', or shape 'flat'",
+            key="solver.method", file=case.file)
+    t0 = time.perf_counter()
+    solver = case.resolved["solver"]
+    n = case.nsigma
+    col = solve_column(case.rheology, case.theta, case.I_char, n,
+                       delta=solver["regularisation"], tol=solver["tolerance"],
+                       max_iter=min(solver["max_iterations"], 1000))
+    wall = time.perf_counter() - t0
+    ny = case.ny
+    sigma = col.z.copy()
+    y = -0.5 + (np.arange(ny) + 0.5) / ny
+    b, s = np.zeros(ny), np.ones(ny)
+    p_faces = np.append(col.p_faces, 0.0)
+    p_c = 0.5 * (p_faces[:-1] + p_faces[1:])  # p is linear in z: exact at the centres
+    g = np.append(col.u[0] / (0.5 / n), np.diff(col.u) * n)  # face gradients below each cell
+    g_c = np.append(0.5 * (g[:-1] + g[1:]), g[-1])
+    inertial = case.I_char * g_c / np.sqrt(p_c)
+    column = lambda a: np.repeat(a[:, None], ny, axis=1)  # noqa: E731
+    fields = {"u": column(col.u), "v": np.zeros((n, ny)), "w": np.zeros((n, ny)),
+              "p": column(p_c), "inertial_number": column(inertial)}
+    attrs = case_attributes(case)
+    flux = float(np.sum(col.u) / n)  # per unit width of the periodic cell
+    attrs.update(I_char=case.I_char, I0=case.steady.I0, C=float(case.rheology.C(case.steady.I0)),
+                 surface_ratio=float(case.rheology.surface_ratio(case.steady.I0)),
+                 width=1.0, y_left=-0.5, y_right=0.5, flux=flux, iterations=col.iterations,
+                 residual=col.residual, wall_time_s=wall,
+                 solver="flat-bed column: finite volumes in sigma, Newton (tridiagonal)")
+    path = netcdf.write_fields(out / "solution.nc", y, sigma, b, s, fields, attrs)
+    log(f"full (flat bed): {col.iterations} Newton iterations, residual {col.residual:.3e}, "
+        f"{wall:.3f} s")
+    log(f"wrote {path}")
 
 
 def format_numbers(case: Case) -> str:

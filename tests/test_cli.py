@@ -7,6 +7,7 @@ import textwrap
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fvsolver import netcdf
@@ -213,3 +214,24 @@ def test_I_char_falls_back_to_I0_when_mu1_never_reaches_tan_theta(tmp_path, caps
     assert "I0 of (4.13)" in out
     case = load_case(d)
     assert case.I_char == case.steady.I0
+
+
+def test_full_run_on_the_flat_bed_is_the_exact_bagnold_column(tmp_path):
+    """solution.nc (full solver) against asymptotic.nc, which is exact on a flat bed."""
+    errors = []
+    for n in (16, 32):
+        out = tmp_path / f"n{n}"
+        assert main(["run", str(ROOT / "cases" / "flat-bagnold"), "--out", str(out), "--quiet",
+                     "--set", f"grid.nsigma={n}", "--set", "output.figures=false"]) == 0
+        full, attrs = netcdf.read(out / "solution.nc")
+        asym, _ = netcdf.read(out / "asymptotic.nc")
+        np.testing.assert_array_equal(full["sigma"], asym["sigma"])
+        np.testing.assert_array_equal(full["v"], 0)
+        np.testing.assert_array_equal(full["w"], 0)
+        np.testing.assert_allclose(full["p"], asym["p"], rtol=1e-12, atol=1e-14)
+        errors.append(np.abs(full["u"] - asym["u"]).max() / asym["u"].max())
+        assert attrs["residual"] < 1e-11 and attrs["iterations"] > 0
+        assert "wall_time_s" in attrs
+        inner = full["inertial_number"][:-1]  # I = I0 away from the surface cell
+        np.testing.assert_allclose(inner, attrs["I0"], rtol=2e-2)
+    assert errors[1] < errors[0] / 2.5  # converging at about order 1.5 in max norm

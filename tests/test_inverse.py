@@ -255,7 +255,7 @@ def test_small_negative_depth_in_dry_parts_is_noise(scene):
 
 
 def test_too_few_wetted_points(tmp_path, capsys):
-    y = np.linspace(-0.04, 0.04, 41)  # 2 mm spacing
+    y = np.linspace(-0.04, 0.04, 33)  # 2.5 mm spacing
     y, s, b, _ = inv.forward_profile(25.0, 0.0005, RADIUS, RHEOLOGY, y=y)
     assert 3 <= np.count_nonzero(s > b) < inv.MIN_WETTED
     err = run_bad(capsys, write_profile(tmp_path / "narrow.csv", y, s, b))
@@ -391,7 +391,7 @@ def test_shipped_synthetic_profiles(tmp_path, capsys):
         assert f.stat().st_size < 200_000
         assert f.read_text().startswith("# SYNTHETIC")
     out = tmp_path / "out"
-    assert main(["infer", str(SHIPPED), "--N1", "0.1", "--bootstrap", "50", "--out",
+    assert main(["infer", str(SHIPPED), "--N1", "0.1", "--bootstrap", "200", "--out",
                  str(out)]) == 0
     capsys.readouterr()
     z_n2, z_i = [], []
@@ -401,8 +401,10 @@ def test_shipped_synthetic_profiles(tmp_path, capsys):
         z_n2.append((rec["N2"] - meta["true_N2"]) / rec["N2_std"])
         z_i.append((rec["inertial_number"] - meta["true_I"]) / rec["inertial_number_std"])
     z_n2, z_i = np.array(z_n2), np.array(z_i)
-    # each within 3 sigma, most within 1 sigma (fixed data: z_N2 = -2.7, 0.7, -0.5, 1.2, 0.0,
-    # -0.9 with the shipped seeds; the 23-degree file is a 2.7-sigma draw)
+    # each within 3 sigma, most within 1 sigma. Fixed data and bootstrap seeds: z_N2 = -2.9,
+    # +0.7, -0.5, +1.3, +0.0, -0.8 and z_I = +1.1, +0.9, -1.6, +0.9, -0.0, +1.3. The 23-degree
+    # file is a ~2.7-sigma noise draw (its seed was fixed before looking; over 400 seeds the
+    # same set-up gives mean z = 0.01, std 0.99, see test_uncertainty_coverage).
     assert np.all(np.abs(z_n2) < 3), z_n2
     assert np.all(np.abs(z_i) < 3), z_i
     assert np.count_nonzero(np.abs(z_n2) < 1) >= 3, z_n2
