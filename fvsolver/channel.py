@@ -209,7 +209,8 @@ class Flat(Channel):
 class Table(Channel):
     """A measured section: columns ``y,b``, smoothed by a cubic smoothing spline.
 
-    ``smoothing`` is the spline's penalty lambda (None: chosen by generalised
+    The spline is fitted in normalised units (y mapped to [-1, 1], b to [0, 1]);
+    ``smoothing`` is its penalty lambda in those units (None: chosen by generalised
     cross-validation). The spline gives robust first and second derivatives.
     """
 
@@ -219,14 +220,20 @@ class Table(Channel):
         y = np.asarray(y, dtype=float)
         b = np.asarray(b, dtype=float)
         self.source = source
-        self.spline = make_smoothing_spline(y, b, lam=smoothing)
-        self.d1 = self.spline.derivative(1)
-        self.d2 = self.spline.derivative(2)
+        # fit in normalised units (y in [-1, 1], b in [0, 1]) so that the smoothing, and the
+        # cross-validation that chooses it, do not depend on the units of the table
+        self._y0 = 0.5 * (y[0] + y[-1])
+        self._ly = 0.5 * (y[-1] - y[0])
+        self._b0 = float(np.min(b))
+        self._lb = float(np.ptp(b)) or 1.0
+        spline = make_smoothing_spline((y - self._y0) / self._ly, (b - self._b0) / self._lb,
+                                       lam=smoothing)
+        self._s0, self._s1, self._s2 = spline, spline.derivative(1), spline.derivative(2)
         self.domain = (float(y[0]), float(y[-1]))
         self.y_data, self.b_data = y, b
-        k = int(np.argmin(self.spline(y)))
+        k = int(np.argmin(self.b(y)))
         lo, hi = y[max(k - 1, 0)], y[min(k + 1, y.size - 1)]
-        res = minimize_scalar(lambda t: float(self.spline(t)), bounds=(lo, hi), method="bounded",
+        res = minimize_scalar(lambda t: float(self.b(t)), bounds=(lo, hi), method="bounded",
                               options={"xatol": 1e-12 * max(1.0, abs(y[-1] - y[0]))})
         self.y_bottom = float(res.x)
         if self.y_bottom <= y[0] or self.y_bottom >= y[-1] or k in (0, y.size - 1):
@@ -236,14 +243,17 @@ class Table(Channel):
                 key="channel.file",
             )
 
+    def _t(self, y):
+        return (np.asarray(y, dtype=float) - self._y0) / self._ly
+
     def b(self, y):
-        return self.spline(np.asarray(y, dtype=float))
+        return self._b0 + self._lb * self._s0(self._t(y))
 
     def b_y(self, y):
-        return self.d1(np.asarray(y, dtype=float))
+        return self._lb / self._ly * self._s1(self._t(y))
 
     def b_yy(self, y):
-        return self.d2(np.asarray(y, dtype=float))
+        return self._lb / self._ly**2 * self._s2(self._t(y))
 
 
 def read_table(path: Path, key: str = "channel.file") -> tuple[np.ndarray, np.ndarray]:

@@ -46,6 +46,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="run both solvers and write their differences")
     _case_args(p)
 
+    p = sub.add_parser("sweep", help="run a case over the product of --vary values")
+    _case_args(p)
+    p.add_argument("--vary", action="append", default=[], required=True,
+                   metavar="KEY=V1,V2,...", help="a case key and its values (TOML)")
+    p.add_argument("--executor", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (default: local)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="parallel runs (local processes or Dask workers)")
+
     p = sub.add_parser("check", help="validate a case; print it resolved and its numbers")
     _case_args(p, out=False)
 
@@ -74,6 +83,14 @@ def _dispatch(args) -> int:
         from .inverse import main_infer
 
         return main_infer(args)
+    if args.command == "sweep":
+        from .sweep import sweep
+
+        if args.workers < 1:
+            raise InputError(f"--workers {args.workers}: must be >= 1", key="--workers")
+        sweep(args.case_dir, args.vary, args.overrides, args.out, args.executor, args.workers,
+              args.scheduler)
+        return 0
     case = load_case(args.case_dir, args.overrides)
     if args.command == "check":
         print(dump_toml(case.resolved, header=f"resolved case {case.file}"))

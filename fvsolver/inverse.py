@@ -428,8 +428,8 @@ class Estimate:
                 "y0": y0, "s0": s0, "b0": b0, "S_integral": self.s_integral}
 
 
-def estimate(y, s, b, params: dict, n1: float | None = None, name: str = "profile",
-             parabola: bool = True) -> Estimate:
+def estimate(y, s, b, params: dict, n1: float | None = None,
+             name: str = "profile") -> Estimate:
     """All point estimates of one profile (arrays in metres, y increasing).
 
     1. Noise: sigma_s, sigma_b by :func:`noise_sigma`; sigma_h = sqrt(sigma_s^2 + sigma_b^2)
@@ -510,12 +510,8 @@ def estimate(y, s, b, params: dict, n1: float | None = None, name: str = "profil
             f"= {r_reg:.4g} from a regression of s on b over {i1 - i0} wetted points); "
             "allowed: r < 1, a flow whose depth decreases to zero at its edges",
             file=name, key="column s")
-    if parabola:
-        floor = tiny + 1e-30
-        par, cov_par, rms_s, rms_b = _parabola_fit(yw, sw, bw, max(sig_s, floor),
-                                                   max(sig_b, floor))
-    else:
-        par, cov_par, rms_s, rms_b = np.full(5, np.nan), np.full((5, 5), np.nan), 0.0, 0.0
+    floor = tiny + 1e-30  # noise-free data: equal weights
+    par, cov_par, rms_s, rms_b = _parabola_fit(yw, sw, bw, max(sig_s, floor), max(sig_b, floor))
     depth = np.clip(c_reg - (1 - r_reg) * b, 0.0, None)
     if depth[0] > 0 or depth[-1] > 0:
         end = "first" if depth[0] > 0 else "last"
@@ -534,8 +530,8 @@ def estimate(y, s, b, params: dict, n1: float | None = None, name: str = "profil
     ds_dr = float(2.5 * trapezoid(d15 * b, y))
     var_s_base = float(sig_b**2 * np.sum((2.5 * (1 - r_reg) * w * d15) ** 2))
     n2, c = n2_from_ratio(r_reg, n1)
-    n2_par = n2_from_ratio(float(par[0] / par[1]), n1)[0] if parabola and par[0] / par[1] < 1 \
-        else float("nan")
+    r_par = float(par[0] / par[1])
+    n2_par = n2_from_ratio(r_par, n1)[0] if r_par < 1 else float("nan")
     inert = inertial_number(s_integral, c, params)
     mu1 = c * math.tan(math.radians(params["theta_deg"]))
     wet = np.nonzero(depth > 0)[0]

@@ -18,7 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import numpy as np
 
@@ -82,7 +82,7 @@ def main() -> None:
         rows.append((n, sol.iterations, statistics.median(times), np.abs(err).max(),
                      float(np.sqrt(np.mean(err**2))), sol.residual))
     cold = cold_start()
-    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "## Flat-bed column (Bagnold), `fvsolver.column.solve_column`",
         "",

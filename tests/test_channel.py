@@ -95,3 +95,17 @@ def test_table_whose_minimum_is_at_an_end(tmp_path):
     y = np.linspace(0, 1, 20)
     with pytest.raises(InputError, match="lowest point"):
         Table(y, y**2)
+
+
+def test_table_smoothing_does_not_depend_on_units(rng):
+    """A section in metres with 30 micron noise, and the same section in millimetres."""
+    y = np.linspace(-0.05, 0.05, 401)
+    exact = Parabola(0.1)
+    noise = rng.normal(0, 30e-6, y.size)
+    metres = Table(y, exact.b(y) + noise)
+    millimetres = Table(1e3 * y, 1e3 * (exact.b(y) + noise))
+    yi = np.linspace(-0.04, 0.04, 41)
+    assert np.max(np.abs(metres.b(yi) - exact.b(yi))) < 20e-6
+    np.testing.assert_allclose(1e3 * metres.b(yi), millimetres.b(1e3 * yi), rtol=1e-6,
+                               atol=1e-6)
+    np.testing.assert_allclose(metres.b_y(yi), exact.b_y(yi), atol=0.02 * exact.b_y(0.04))
