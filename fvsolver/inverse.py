@@ -21,16 +21,11 @@ The forward model used for synthetic data and tests, :func:`forward_profile`, is
 asymptotic solution of a dimensional parabolic-channel case built from the package's own
 rheology, scales and asymptotics.
 """
-
 from __future__ import annotations
 
-import csv
-import json
 import math
-import os
 import sys
-import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -39,19 +34,17 @@ from scipy.optimize import least_squares
 
 from . import __version__
 from .errors import InputError
+from .inverse_output import figure_profile, figure_summary, write_json, write_table
+from .profiles import (
+    FILE_KEYS,
+    MIN_WETTED,
+    UNITS,
+    Profile,
+    collect_files,
+    read_profile,
+)
 
-# ---- parameters ---------------------------------------------------------------------------
-#: Keys a profile may set in a ``# key = value`` comment line (they override the command line).
-FILE_KEYS = ("theta_deg", "flux_kg_s", "grain_diameter_m", "particle_density_kg_m3",
-             "volume_fraction", "gravity_m_s2", "units")
-REQUIRED_KEYS = ("theta_deg", "flux_kg_s", "grain_diameter_m", "particle_density_kg_m3",
-                 "volume_fraction")
-BUILTIN_DEFAULTS = {"gravity_m_s2": 9.81, "units": "m"}
-UNITS = {"m": 1.0, "mm": 1e-3}
-OPTION = {k: "--" + k.replace("_", "-") for k in FILE_KEYS}
-
-#: Minimum number of wetted points for the fits.
-MIN_WETTED = 10
+# ---- estimation settings ------------------------------------------------------------------
 #: Wetted threshold, in noise standard deviations of s - b (see :func:`estimate`).
 WET_SIGMAS = 3.0
 #: A surface below the base by more than this many noise sigmas is an input error.
@@ -64,196 +57,6 @@ C_PAPER = "C = 1 (paper)"
 HEADLINE = "regression"  # which estimate of r is the headline surface_ratio
 HEADLINE_TEXT = ("linear regression of s on b over the wetted region (shape-free, eq. 4.33: "
                  "s = r b + c)")
-
-
-def _allowed(key: str) -> str:
-    return {
-        "theta_deg": "a number in (0, 90)",
-        "flux_kg_s": "a number > 0",
-        "grain_diameter_m": "a number > 0",
-        "particle_density_kg_m3": "a number > 0",
-        "volume_fraction": "a number in (0, 1]",
-        "gravity_m_s2": "a number > 0",
-        "units": "'m' or 'mm'",
-    }[key]
-
-
-def _valid(key: str, value) -> bool:
-    if key == "units":
-        return value in UNITS
-    if not isinstance(value, float) or not math.isfinite(value):
-        return False
-    if key == "theta_deg":
-        return 0.0 < value < 90.0
-    if key == "volume_fraction":
-        return 0.0 < value <= 1.0
-    return value > 0.0
-
-
-def resolve_parameters(path: str, header: dict[str, str], cli: dict) -> tuple[dict, dict]:
-    """Merge per-file header values (win), command-line values, and built-in defaults.
-
-    Returns ``(values, sources)``; ``sources[key]`` is ``"file"``, ``"command line"`` or
-    ``"default"``. Raises :class:`InputError` naming the key if a value is missing or invalid.
-    """
-    values, sources = {}, {}
-    for key in FILE_KEYS:
-        if key in header:
-            raw = header[key]
-            if key == "units":
-                value = raw.strip().strip("'\"")
-            else:
-                try:
-                    value = float(raw)
-                except ValueError:
-                    value = None
-            if value is None or not _valid(key, value):
-                raise InputError(f"'# {key} = {raw}' in the file header is not allowed; "
-                                 f"allowed: {_allowed(key)}", file=path, key=key)
-            values[key], sources[key] = value, "file"
-        elif cli.get(key) is not None:
-            value = cli[key]
-            if key != "units":
-                value = float(value)
-            if not _valid(key, value):
-                raise InputError(f"{OPTION[key]} {cli[key]!r} is not allowed; allowed: "
-                                 f"{_allowed(key)}", file=path, key=key)
-            values[key], sources[key] = value, "command line"
-        elif key in BUILTIN_DEFAULTS:
-            values[key], sources[key] = BUILTIN_DEFAULTS[key], "default"
-        else:
-            raise InputError(
-                f"missing: {key} ({_allowed(key)}) is given neither on the command line "
-                f"({OPTION[key]}) nor in the file (a comment line '# {key} = ...')",
-                file=path, key=key)
-    return values, sources
-
-
-# ---- reading ------------------------------------------------------------------------------
-@dataclass
-class Profile:
-    """One measured run: y, s, b in metres (y increasing), with its parameters."""
-
-    path: str
-    y: np.ndarray
-    s: np.ndarray
-    b: np.ndarray
-    params: dict
-    sources: dict
-    metadata: dict = field(default_factory=dict)
-    reversed: bool = False
-
-    @property
-    def name(self) -> str:
-        return Path(self.path).stem
-
-
-def _parse_metadata(value: str):
-    try:
-        return int(value)
-    except ValueError:
-        pass
-    try:
-        return float(value)
-    except ValueError:
-        return value.strip()
-
-
-def read_profile(path: str | Path, cli: dict | None = None) -> Profile:
-    """Read a ``y,s,b`` CSV with ``#`` comments and ``# key = value`` header lines."""
-    path = Path(path)
-    name = str(path)
-    if not path.is_file():
-        raise InputError("no such file; allowed: a CSV file with columns y,s,b or a folder of "
-                         "them", file=name)
-    header: dict[str, str] = {}
-    metadata: dict = {}
-    rows: list[tuple[int, list[str]]] = []
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot be read as UTF-8 text ({exc})", file=name) from None
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        stripped = line.strip()
-        if not stripped:
-            continue
-        if stripped.startswith("#"):
-            body = stripped.lstrip("#").strip()
-            if "=" in body:
-                key, value = (t.strip() for t in body.split("=", 1))
-                if key in FILE_KEYS:
-                    header[key] = value
-                elif key.replace("_", "").replace("-", "").isalnum():
-                    metadata[key] = _parse_metadata(value)
-            continue
-        rows.append((lineno, next(csv.reader([line]))))
-    if not rows:
-        raise InputError("has no header line and no data; allowed: a CSV with a header line "
-                         "'y,s,b' and one row per point", file=name)
-    head_line, head = rows[0]
-    columns = [h.strip() for h in head]
-    missing = [c for c in ("y", "s", "b") if c not in columns]
-    if missing:
-        raise InputError(
-            f"missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
-            f"(header on line {head_line} is {','.join(columns)}); allowed: a header naming "
-            "the columns y,s,b (any order, extra columns ignored)",
-            file=name, key="column " + missing[0])
-    idx = {c: columns.index(c) for c in ("y", "s", "b")}
-    params, sources = resolve_parameters(name, header, cli or {})
-    data = np.empty((len(rows) - 1, 3))
-    for k, (lineno, row) in enumerate(rows[1:]):
-        for j, col in enumerate(("y", "s", "b")):
-            try:
-                raw = row[idx[col]]
-            except IndexError:
-                raise InputError(f"line {lineno} has {len(row)} fields, so no value for column "
-                                 f"'{col}'; allowed: {len(columns)} comma-separated numbers",
-                                 file=name, key="column " + col) from None
-            try:
-                value = float(raw)
-            except ValueError:
-                raise InputError(f"line {lineno}: {raw.strip()!r} is not a number; allowed: "
-                                 "finite numbers", file=name, key="column " + col) from None
-            if not math.isfinite(value):
-                raise InputError(f"line {lineno}: value {raw.strip()!r} (NaN or infinite); "
-                                 "allowed: finite numbers", file=name, key="column " + col)
-            data[k, j] = value
-    lines = [ln for ln, _ in rows[1:]]
-    if data.shape[0] < MIN_WETTED:
-        raise InputError(f"only {data.shape[0]} data rows; allowed: at least {MIN_WETTED} "
-                         "(and at least that many in the wetted region)", file=name)
-    scale = UNITS[params["units"]]
-    y, s, b = data[:, 0] * scale, data[:, 1] * scale, data[:, 2] * scale
-    dy = np.diff(y)
-    rev = False
-    if np.all(dy < 0):
-        y, s, b, rev = y[::-1], s[::-1], b[::-1], True
-    elif not np.all(dy > 0):
-        k = int(np.nonzero(dy <= 0)[0][0]) if dy[0] > 0 else int(np.nonzero(dy >= 0)[0][0])
-        raise InputError(
-            f"not monotonic: y = {data[k + 1, 0]:g} on line {lines[k + 1]} follows y = "
-            f"{data[k, 0]:g} on line {lines[k]}; allowed: y strictly increasing (or strictly "
-            "decreasing) down the file, no repeated values", file=name, key="column y")
-    return Profile(name, y, s, b, params, sources, metadata, rev)
-
-
-def collect_files(paths: list[str]) -> list[Path]:
-    """Files as given, folders expanded to their ``*.csv`` files (sorted)."""
-    out: list[Path] = []
-    for p in paths:
-        path = Path(p)
-        if path.is_dir():
-            found = sorted(q for q in path.glob("*.csv") if q.is_file())
-            if not found:
-                raise InputError("folder holds no *.csv files; allowed: CSV files with "
-                                 "columns y,s,b", file=str(path))
-            out.extend(found)
-        elif path.is_file():
-            out.append(path)
-        else:
-            raise InputError("no such file or folder", file=str(path))
-    return out
 
 
 # ---- algebra ------------------------------------------------------------------------------
@@ -772,190 +575,6 @@ def infer_profile(profile: Profile, n1: float | None = None, bootstrap: int = 20
     if profile.reversed:
         rec["note"] = "y was decreasing in the file; reversed"
     return rec, est
-
-
-# ---- writing ------------------------------------------------------------------------------
-def _current_umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _current_umask()
-
-
-def _atomic_write(path: Path, writer, binary: bool = False) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
-        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8",
-                                                                            "newline": ""})) as fh:
-            writer(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
-
-
-def write_json(path: Path, record: dict) -> Path:
-    text = json.dumps(_clean(record), indent=2) + "\n"
-    return _atomic_write(path, lambda fh: fh.write(text))
-
-
-TABLE_COLUMNS = ("file", "theta_deg", "flux_kg_s", "inertial_number", "inertial_number_std",
-                 "mu1", "mu1_std", "N2", "N2_std", "surface_ratio", "surface_ratio_std",
-                 "r_parabola", "r_parabola_std", "C", "C_choice", "n_points_used",
-                 "max_depth_m", "width_m", "uncertainty_method")
-
-
-def table_rows(records: list[dict]) -> tuple[list[str], list[dict]]:
-    truth_keys = sorted({k for r in records for k, v in r["metadata"].items()
-                         if k.startswith("true_") and isinstance(v, float)})
-    cols = [*TABLE_COLUMNS, *truth_keys]
-    rows = []
-    for r in records:
-        row = {"file": Path(r["file"]).name, "theta_deg": r["inputs"]["theta_deg"],
-               "flux_kg_s": r["inputs"]["flux_kg_s"],
-               "r_parabola": r["parabola_fit"]["r"], "r_parabola_std": r["parabola_fit"]["r_std"],
-               "max_depth_m": r["wetted_region"]["max_depth_m"],
-               "width_m": r["wetted_region"]["width_m"],
-               "uncertainty_method": r["uncertainty"]["method"]}
-        for k in TABLE_COLUMNS:
-            row.setdefault(k, r.get(k))
-        for k in truth_keys:
-            row[k] = r["metadata"].get(k)
-        rows.append(row)
-    return cols, rows
-
-
-def write_table(path: Path, records: list[dict]) -> Path:
-    cols, rows = table_rows(records)
-
-    def fmt(v):
-        if v is None:
-            return ""
-        if isinstance(v, float):
-            return repr(v) if math.isfinite(v) else ""
-        return str(v)
-
-    def writer(fh):
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(cols)
-        for row in rows:
-            w.writerow([fmt(row.get(c)) for c in cols])
-
-    return _atomic_write(path, writer)
-
-
-def _savefig(fig, path: Path) -> Path:
-    return _atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=130), binary=True)
-
-
-def figure_profile(path: Path, profile: Profile, est: Estimate, rec: dict) -> Path:
-    """Paper figure 9: (a) profiles with the fits, (b) gradients, (c) r(y) with S/B."""
-    from .plotting import BASE, SURFACE, plt
-
-    y, s, b = profile.y, profile.s, profile.b
-    g = pointwise_gradients(y, s, b, est)
-    S, B, y0, s0, b0 = est.par
-    mm = 1e3
-    fig, axes = plt.subplots(3, 1, figsize=(7, 9), sharex=True, layout="constrained")
-    ax = axes[0]
-    ax.plot(y * mm, s * mm, ".", ms=1.5, color=SURFACE["color"], label="surface s")
-    ax.plot(y * mm, b * mm, ".", ms=1.5, color=BASE["color"], label="base b")
-    yw = y[est.i0:est.i1]
-    if np.all(np.isfinite(est.par)):
-        ax.plot(yw * mm, (0.5 * S * (yw - y0) ** 2 + s0) * mm, "k--", lw=1,
-                label="fits (6.3)-(6.4)")
-        ax.plot(yw * mm, (0.5 * B * (yw - y0) ** 2 + b0) * mm, "k--", lw=1)
-    for v in (yw[0], yw[-1]):
-        ax.axvline(v * mm, color="0.6", lw=0.7, ls=":")
-    ax.set_ylabel("height (mm)")
-    ax.legend(fontsize=8, loc="upper center")
-    ax.set_title("(a)", loc="left")
-    ax = axes[1]
-    ax.plot(g["y"] * mm, g["s_y"], ".", ms=2, color=SURFACE["color"], label=r"$s_y$")
-    ax.plot(g["y"] * mm, g["b_y"], ".", ms=2, color=BASE["color"], label=r"$b_y$")
-    if np.all(np.isfinite(est.par)):
-        ax.plot(yw * mm, S * (yw - y0), "k--", lw=1)
-        ax.plot(yw * mm, B * (yw - y0), "k--", lw=1)
-    ax.axhline(0, color="0.6", lw=0.5)
-    ax.set_ylabel("cross-stream gradient")
-    ax.legend(fontsize=8)
-    ax.set_title(f"(b)  local quadratic fits over {g['window']} points", loc="left",
-                 fontsize=9)
-    ax = axes[2]
-    ok = np.isfinite(g["ratio"])
-    ax.plot(g["y"][ok] * mm, g["ratio"][ok], ".", ms=2, color="tab:blue",
-            label=r"$r = s_y / b_y$")
-    r_std = rec["surface_ratio_std"] or 0.0
-    ax.axhspan(est.r - r_std, est.r + r_std, color="0.8", alpha=0.6, lw=0)
-    ax.axhline(est.r, color="0.3", lw=1,
-               label=f"regression of s on b: r = {est.r:.4f} ± {r_std:.4f}")
-    if np.all(np.isfinite(est.par)):
-        ax.axhline(est.r_par, color="k", ls="--", lw=1, label=f"S/B = {est.r_par:.4f}")
-    if ok.any():
-        lo, hi = np.percentile(g["ratio"][ok], [5, 95])
-        pad = max(hi - lo, 4 * r_std, 0.02)
-        ax.set_ylim(min(lo, est.r) - pad, max(hi, est.r) + pad)
-    ax.set_ylabel("r")
-    ax.set_xlabel("y (mm)")
-    ax.legend(fontsize=8)
-    ax.set_title(r"(c)  shown where $|b_y|$ > 5 noise and the noise of $s_y/b_y$ < "
-                 r"max(|r|, 0.05)", loc="left", fontsize=9)
-    p = profile.params
-    fig.suptitle(f"{Path(profile.path).name}: θ = {p['theta_deg']:g}°, "
-                 f"Q = {p['flux_kg_s'] * 1e3:.4g} g/s; I = {est.I:.3f}, N2 = {est.N2:.4f} "
-                 f"({rec['C_choice']})", fontsize=9)
-    try:
-        return _savefig(fig, path)
-    finally:
-        plt.close(fig)
-
-
-def figure_summary(path: Path, records: list[dict]) -> Path:
-    """Paper figure 10: mu1 and N2 against I with +/- 1 sigma error bars."""
-    from .plotting import plt
-
-    def col(key):
-        return np.array([np.nan if r.get(key) is None else r[key] for r in records], float)
-
-    i, di = col("inertial_number"), col("inertial_number_std")
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained")
-    truth = all(isinstance(r["metadata"].get("true_I"), float) for r in records)
-    for ax, key, lab, tag in zip(axes, ("mu1", "N2"), (r"$\mu_1$", r"$N_2$"), "ab"):
-        ax.errorbar(i, col(key), xerr=di, yerr=col(key + "_std"), fmt="o", ms=4, capsize=2,
-                    color="tab:red", label="inferred (±1σ)")
-        tk = "true_" + key
-        if truth and all(isinstance(r["metadata"].get(tk), float) for r in records):
-            ax.plot([r["metadata"]["true_I"] for r in records],
-                    [r["metadata"][tk] for r in records], "kx", ms=6,
-                    label="true (file headers)")
-        ax.set_xlabel("I")
-        ax.set_ylabel(lab)
-        ax.set_title(f"({tag})", loc="left")
-        ax.legend(fontsize=8)
-    fig.suptitle(f"{len(records)} profiles; {records[0]['C_choice']}", fontsize=9)
-    try:
-        return _savefig(fig, path)
-    finally:
-        plt.close(fig)
 
 
 # ---- command line -------------------------------------------------------------------------

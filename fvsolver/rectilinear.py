@@ -1,0 +1,387 @@
+"""The exact rectilinear state (N2 = 0) on the terrain-following grid.
+
+When N2 = 0 the full steady problem has, for any channel, mu1(I), N1(I) and Fr, the exact
+solution v = w = 0, a flat surface s = b_c (the fill level; contact lines where b = b_c),
+sigma_yy = sigma_zz = -(s - z), sigma_yz = 0, and u(y, z) solving the 2-D x-momentum balance
+
+    eps d/dy(sigma_xy) + d/dz(sigma_xz) + tan(theta) = 0,  u = 0 on z = b,  sigma_xz = 0 at z = s,
+
+with sigma from :func:`fvsolver.kernels.stress.stress` at the gradient (u_y, u_z) (v = w = 0).
+The flux int int u dz dy = 1 fixes b_c. This is the first 2-D building block of the full
+solver; the equations as discretised are in docs/numerics.md ("The rectilinear state").
+
+Finite volumes on :class:`fvsolver.grid.TerrainGrid` (xi across the wetted width, sigma
+through the depth, J = L h), in flux form
+
+    d_xi(h eps sigma_xy) + d_sigma(L (sigma_xz - eps z_y sigma_xy)) + L h tan(theta) = 0.
+
+Newton with a sparse finite-difference Jacobian (nine-colour colouring of the 9-point
+stencil) and spsolve, with backtracking; an outer secant loop on b_c for flux = 1.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from numba import njit
+from scipy.sparse.linalg import spsolve
+
+from .asymptotic import Asymptotic, solve_asymptotic
+from .channel import Channel
+from .errors import InputError, PhysicsError, SolverError
+from .grid import TerrainGrid
+from .kernels.laws import LINEAR
+from .kernels.stress import XY, XZ, YY, YZ, ZZ, stress
+from .rheology import Rheology
+
+
+def _law_args(rheology: Rheology) -> tuple:
+    args = []
+    for law in (rheology.mu1, rheology.N1, rheology.N2):
+        args += [law.code, law.packed]
+    return tuple(args)
+
+
+@njit(cache=True)
+def face_pressure(g2, m, c2, p2, i_char, delta):
+    """p with sigma_zz = -m for the rectilinear gradient, g2 = eps^2 u_y^2 + u_z^2.
+
+    With v = w = 0 the kernel gives sigma_yy = sigma_zz = -p (1 + f N1(I)/3), sigma_yz = 0,
+    f = g2 / (g2 + 4 delta^2) (f = 1 without regularisation), I = k / sqrt(p) with
+    k = I_char sqrt(g2 + 4 delta^2). For N1 = a + b I this is a quadratic in q = sqrt(p):
+    (1 + f a/3) q^2 + (f b k/3) q - m = 0, solved exactly (positive root).
+    """
+    if m <= 0.0:
+        return 0.0
+    d2 = g2 + 4.0 * delta * delta
+    f = g2 / d2 if d2 > 0.0 else 1.0
+    a = p2[0]
+    b = p2[1] if c2 == LINEAR else 0.0
+    k = i_char * math.sqrt(d2)
+    aa = 1.0 + f * a / 3.0
+    bb = f * b * k / 3.0
+    q = 2.0 * m / (bb + math.sqrt(bb * bb + 4.0 * aa * m))  # stable form of the root
+    return q * q
+
+
+@njit(cache=True)
+def face_stresses(uy, uz, m, eps, c1, p1, c2, p2, c3, p3, i_char, delta, sxy, sxz, pf):
+    """sigma_xy, sigma_xz and p on faces (flat arrays) through the full stress kernel.
+
+    ``m`` is s - z at each face; faces with m <= 0 (the surface) carry no stress.
+    """
+    adv = np.zeros(6)
+    out = np.empty(6)
+    for i in range(uy.size):
+        g2 = eps * eps * uy[i] * uy[i] + uz[i] * uz[i]
+        p = face_pressure(g2, m[i], c2, p2, i_char, delta)
+        pf[i] = p
+        if p <= 0.0:
+            sxy[i] = 0.0
+            sxz[i] = 0.0
+            continue
+        stress(uy[i], uz[i], 0.0, 0.0, 0.0, 0.0, eps, adv, p, c1, p1, c2, p2, c3, p3, i_char,
+               delta, out)
+        sxy[i] = out[XY]
+        sxz[i] = out[XZ]
+
+
+@njit(cache=True)
+def normal_stresses(uy, uz, m, eps, c1, p1, c2, p2, c3, p3, i_char, delta, out_all):
+    """Full stress (xx, yy, zz, xy, xz, yz) at the pressure of :func:`face_pressure`.
+
+    A check of the exact state: sigma_yy = sigma_zz = -m and sigma_yz = 0.
+    """
+    adv = np.zeros(6)
+    out = np.empty(6)
+    for i in range(uy.size):
+        g2 = eps * eps * uy[i] * uy[i] + uz[i] * uz[i]
+        p = face_pressure(g2, m[i], c2, p2, i_char, delta)
+        stress(uy[i], uz[i], 0.0, 0.0, 0.0, 0.0, eps, adv, p, c1, p1, c2, p2, c3, p3, i_char,
+               delta, out)
+        for c in range(6):
+            out_all[i, c] = out[c]
+
+
+_ = (YY, ZZ, YZ)  # component indices used by the tests through this module
+
+
+@dataclass
+class Problem:
+    """Everything the discrete residual needs besides u."""
+
+    grid: TerrainGrid
+    rheology: Rheology
+    theta: float
+    epsilon: float
+    i_char: float
+    delta: float = 0.0
+    law_args: tuple = field(init=False, repr=False)
+
+    def __post_init__(self):
+        self.law_args = _law_args(self.rheology)
+        self.tan_theta = math.tan(self.theta)
+        g = self.grid
+        self._zy_xi = g.zy_xi_faces()[:, 1:-1]
+        self._zy_sig = g.zy_sigma_faces()[:-1, :]  # base face and interior faces
+        self._m_xi = g.depth_below_surface_xi_faces()[:, 1:-1]
+        self._m_sig = g.depth_below_surface_sigma_faces()[:-1, :]
+        self._hf = g.h_faces[1:-1]
+
+
+def centre_gradients(u: np.ndarray, dxi: float, dsigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """u_xi and u_sigma at cell centres: central inside, one-sided at the walls.
+
+    Next to the base (sigma = 0) and the contact lines (xi = 0, 1) u = 0 on the wall, half a
+    cell away: the quadratic through the wall value and the two nearest centres gives
+    u' = u_0/d + u_1/(3 d). At the surface the ghost u_n = u_{n-1} (u_sigma = 0 there, exact
+    for a quadratic with zero surface slope).
+    """
+    us = np.empty_like(u)
+    us[1:-1] = (u[2:] - u[:-2]) / (2 * dsigma)
+    us[0] = (u[0] + u[1] / 3) / dsigma
+    us[-1] = (u[-1] - u[-2]) / (2 * dsigma)
+    ux = np.empty_like(u)
+    ux[:, 1:-1] = (u[:, 2:] - u[:, :-2]) / (2 * dxi)
+    ux[:, 0] = (u[:, 0] + u[:, 1] / 3) / dxi
+    ux[:, -1] = -(u[:, -1] + u[:, -2] / 3) / dxi
+    return ux, us
+
+
+def face_fields(prob: Problem, u: np.ndarray):
+    """Physical gradients, pressure and stresses on the interior xi-faces and sigma-faces.
+
+    Returns dicts ``xi`` (shape (nsigma, ny - 1)) and ``sigma`` (shape (nsigma, ny): the base
+    face and the nsigma - 1 interior faces) with keys uy, uz, p, sxy, sxz.
+    """
+    g = prob.grid
+    ux_c, us_c = centre_gradients(u, g.dxi, g.dsigma)
+    # xi-faces: u_xi direct, u_sigma from the four neighbours (mean of the centre values)
+    ux_f = np.diff(u, axis=1) / g.dxi
+    us_f = 0.5 * (us_c[:, :-1] + us_c[:, 1:])
+    hf = prob._hf[None, :]
+    uz_xi = us_f / hf
+    uy_xi = ux_f / g.L - prob._zy_xi * uz_xi
+    # sigma-faces: base (u = 0: u_sigma = u_0/(dsigma/2), u_xi = 0) and interior
+    us_s = np.empty_like(u)
+    us_s[0] = u[0] / (0.5 * g.dsigma)
+    us_s[1:] = np.diff(u, axis=0) / g.dsigma
+    ux_s = np.empty_like(u)
+    ux_s[0] = 0.0
+    ux_s[1:] = 0.5 * (ux_c[:-1] + ux_c[1:])
+    uz_sg = us_s / g.h[None, :]
+    uy_sg = ux_s / g.L - prob._zy_sig * uz_sg
+    out = {}
+    for name, uy, uz, m in (("xi", uy_xi, uz_xi, prob._m_xi), ("sigma", uy_sg, uz_sg,
+                                                                 prob._m_sig)):
+        uy = np.ascontiguousarray(uy).ravel()
+        uz = np.ascontiguousarray(uz).ravel()
+        mm = np.ascontiguousarray(m).ravel()
+        sxy, sxz, pf = np.empty_like(uy), np.empty_like(uy), np.empty_like(uy)
+        face_stresses(uy, uz, mm, prob.epsilon, *prob.law_args, prob.i_char, prob.delta,
+                      sxy, sxz, pf)
+        shape = np.shape(m)
+        out[name] = {"uy": uy.reshape(shape), "uz": uz.reshape(shape), "p": pf.reshape(shape),
+                     "sxy": sxy.reshape(shape), "sxz": sxz.reshape(shape)}
+    return out
+
+
+def residual(prob: Problem, u: np.ndarray) -> np.ndarray:
+    """Discrete x-momentum residual divided by J = L h (units of the PDE), shape (nsigma, ny).
+
+    R = [F^xi_{j+1/2} - F^xi_{j-1/2}]/dxi + [F^sigma_{k+1/2} - F^sigma_{k-1/2}]/dsigma
+        + L h tan(theta),  F^xi = h eps sigma_xy,  F^sigma = L (sigma_xz - eps z_y sigma_xy);
+    F^xi = 0 on the contact-line faces (h = 0), F^sigma = 0 on the surface.
+    """
+    g = prob.grid
+    f = face_fields(prob, u)
+    n, m = u.shape
+    fxi = np.zeros((n, m + 1))
+    fxi[:, 1:-1] = prob._hf[None, :] * prob.epsilon * f["xi"]["sxy"]
+    fsg = np.zeros((n + 1, m))
+    fsg[:-1] = g.L * (f["sigma"]["sxz"] - prob.epsilon * prob._zy_sig * f["sigma"]["sxy"])
+    r = (np.diff(fxi, axis=1) / g.dxi + np.diff(fsg, axis=0) / g.dsigma
+         + (g.L * g.h * prob.tan_theta)[None, :])
+    return r / g.jacobian[None, :]
+
+
+def jacobian_fd(prob: Problem, u: np.ndarray, r0: np.ndarray | None = None) -> sp.csc_matrix:
+    """Sparse dR/du by forward differences, nine residual calls (9-point stencil colouring).
+
+    Cell (k, j) is unknown k * ny + j. For colour (ck, cj) every row sees exactly one
+    perturbed cell in its 3 x 3 neighbourhood, at (k + dk, j + dj) with
+    dk = ((ck - k + 1) mod 3) - 1.
+    """
+    n, m = u.shape
+    if r0 is None:
+        r0 = residual(prob, u)
+    scale = 1e-3 * max(float(np.max(np.abs(u))), 1e-300)
+    step = 1e-7 * (np.abs(u) + scale)
+    kk0 = np.arange(n)[:, None] * np.ones((1, m), dtype=int)
+    jj0 = np.ones((n, 1), dtype=int) * np.arange(m)[None, :]
+    rows, cols, vals = [], [], []
+    for ck in range(3):
+        for cj in range(3):
+            mask = (kk0 % 3 == ck) & (jj0 % 3 == cj)
+            du = np.where(mask, step, 0.0)
+            dr = (residual(prob, u + du) - r0)
+            kk = kk0 + ((ck - kk0 + 1) % 3) - 1
+            jj = jj0 + ((cj - jj0 + 1) % 3) - 1
+            ok = (kk >= 0) & (kk < n) & (jj >= 0) & (jj < m)
+            kc, jc = kk[ok], jj[ok]
+            rows.append((kk0 * m + jj0)[ok])
+            cols.append(kc * m + jc)
+            vals.append(dr[ok] / step[kc, jc])
+    return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=(n * m, n * m))
+
+
+def newton(prob: Problem, u: np.ndarray, tol: float = 1e-10, max_iter: int = 50
+           ) -> tuple[np.ndarray, int, float, list[float]]:
+    """Newton with backtracking on max|R|; returns (u, iterations, max|R|, history)."""
+    u = np.array(u, dtype=float)
+    r = residual(prob, u)
+    rnorm = float(np.max(np.abs(r)))
+    history = [rnorm]
+    it = 0
+    while rnorm > tol and it < max_iter:
+        jac = jacobian_fd(prob, u, r)
+        du = spsolve(jac, -r.ravel()).reshape(u.shape)
+        if not np.all(np.isfinite(du)):
+            raise SolverError("rectilinear Newton: the linear solve gave non-finite values")
+        lam, accepted = 1.0, False
+        for _ in range(30):
+            trial = u + lam * du
+            with np.errstate(all="ignore"):
+                rt = residual(prob, trial)
+            new = float(np.max(np.abs(rt)))
+            if np.isfinite(new) and (new < rnorm or new <= tol):
+                accepted = True
+                break
+            lam *= 0.5
+        if not accepted:
+            break
+        u, r, rnorm = trial, rt, new
+        history.append(rnorm)
+        it += 1
+    return u, it, rnorm, history
+
+
+@dataclass
+class RectilinearSolution:
+    """Converged rectilinear state; 2-D arrays are (nsigma, ny) = (sigma, y)."""
+
+    grid: TerrainGrid
+    u: np.ndarray
+    fill_level: float
+    y_left: float
+    y_right: float
+    flux: float
+    newton_iterations: int
+    outer_iterations: int
+    residual: float
+    levels: list = field(default_factory=list)  # (b_c, flux) of every outer iterate
+    wall_time: float = 0.0
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.grid.y
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return self.grid.sigma
+
+    @property
+    def b(self) -> np.ndarray:
+        return self.grid.b
+
+    @property
+    def s(self) -> np.ndarray:
+        return self.grid.s
+
+    @property
+    def z(self) -> np.ndarray:
+        return self.grid.z
+
+
+def _initial_guess(asym: Asymptotic, grid: TerrainGrid) -> np.ndarray:
+    """Bagnold columns (4.16) under the flat surface at the grid's level."""
+    c = asym.C
+    h = grid.h[None, :]
+    m = (1 - grid.sigma)[:, None] * h
+    return 2 * asym.I0_scaled / (3 * math.sqrt(c)) * (h**1.5 - m**1.5)
+
+
+def solve_rectilinear(channel: Channel, rheology: Rheology, theta: float, epsilon: float,
+                      ny: int = 48, nsigma: int = 24, I_char: float | None = None,
+                      delta: float = 0.0, tol: float = 1e-10, flux_tol: float = 1e-10,
+                      max_outer: int = 30, fill_level: float | None = None
+                      ) -> RectilinearSolution:
+    """Rectilinear (N2 = 0) state with flux 1, or at the given ``fill_level`` if one is set."""
+    t0 = time.perf_counter()
+    if not channel.bounded:
+        raise InputError("the rectilinear solver needs a bounded channel (contact lines)",
+                         key="channel.shape")
+    if not rheology.N2.is_zero:
+        raise PhysicsError("the rectilinear state is exact only for N2 = 0; this case has "
+                           f"N2 = {rheology.N2.to_dict()}", key="rheology.N2")
+    if I_char is None:
+        I_char = rheology.characteristic_inertial_number(theta)
+    asym = solve_asymptotic(channel, rheology, theta, epsilon, I_char)
+
+    u_prev = None
+    h_prev = None
+
+    def solve_at(level):
+        nonlocal u_prev, h_prev
+        g = TerrainGrid(channel, level, ny, nsigma)
+        prob = Problem(g, rheology, theta, epsilon, I_char, delta)
+        if u_prev is None:
+            u_init = _initial_guess(asym, g)
+        else:  # previous level, rescaled like Bagnold columns (u ~ h^(3/2))
+            u_init = u_prev * (g.h.max() / h_prev) ** 1.5
+        u, its, rn, _ = newton(prob, u_init, tol=tol)
+        if not (rn <= tol and np.all(np.isfinite(u))):
+            raise SolverError(f"rectilinear Newton at fill level {level:.12g}: max|R| = {rn:.3e}"
+                              f" after {its} iterations (tolerance {tol:g})")
+        u_prev, h_prev = u, g.h.max()
+        return g, u, its, rn, g.integrate(u)
+
+    levels = []
+    total_its = 0
+    if fill_level is not None:
+        g, u, its, rn, q = solve_at(fill_level)
+        levels.append((fill_level, q))
+        return RectilinearSolution(g, u, fill_level, g.y_left, g.y_right, q, its, 1, rn, levels,
+                                   time.perf_counter() - t0)
+    # secant on b_c, the first step with the slope of the asymptotic closure (4.34)
+    c0 = asym.fill_level
+    g, u, its, rn, q0 = solve_at(c0)
+    total_its += its
+    levels.append((c0, q0))
+    dc = 1e-6 * max(1.0, c0 - channel.b_bottom)
+    slope = (asym.flux_of_level(c0 + dc) - asym.flux_of_level(c0 - dc)) / (2 * dc)
+    c_old, q_old = c0, q0
+    c_new = c0 - (q0 - 1.0) / slope
+    outer = 1
+    q = q0
+    while abs(q - 1.0) > flux_tol and outer < max_outer:
+        g, u, its, rn, q = solve_at(c_new)
+        total_its += its
+        levels.append((c_new, q))
+        outer += 1
+        if abs(q - 1.0) <= flux_tol:
+            break
+        if q == q_old:
+            break
+        c_next = c_new - (q - 1.0) * (c_new - c_old) / (q - q_old)
+        c_old, q_old, c_new = c_new, q, c_next
+    level = levels[-1][0]
+    if abs(q - 1.0) > flux_tol:
+        raise SolverError(f"rectilinear flux closure: flux {q:.12g} after {outer} fill levels")
+    return RectilinearSolution(g, u, level, g.y_left, g.y_right, q, total_its, outer, rn, levels,
+                               time.perf_counter() - t0)
