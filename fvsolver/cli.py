@@ -99,6 +99,10 @@ def _dispatch(args) -> int:
     if args.command == "compare":
         raise InputError("compare needs the full solver, which this version does not have yet; "
                          "allowed now: fvsolver asymptotic", key="command")
+    if getattr(args, "resume", False):
+        raise InputError("this version writes no checkpoints (restart.nc comes with the "
+                         "two-dimensional full solver), so there is nothing to resume",
+                         key="--resume")
     out = output_dir(case, args.out)
     log = Log(out / "log.txt", quiet=getattr(args, "quiet", False))
     try:

@@ -235,3 +235,9 @@ def test_full_run_on_the_flat_bed_is_the_exact_bagnold_column(tmp_path):
         inner = full["inertial_number"][:-1]  # I = I0 away from the surface cell
         np.testing.assert_allclose(inner, attrs["I0"], rtol=2e-2)
     assert errors[1] < errors[0] / 2.5  # converging at about order 1.5 in max norm
+
+
+def test_resume_without_checkpoints_is_refused(tmp_path, capsys):
+    d = make_case(tmp_path)
+    assert main(["run", str(d), "--resume", "--quiet"]) == 2
+    assert "--resume" in capsys.readouterr().err
