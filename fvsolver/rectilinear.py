@@ -35,7 +35,7 @@ from .channel import Channel
 from .errors import InputError, PhysicsError, SolverError
 from .grid import TerrainGrid
 from .kernels.laws import LINEAR
-from .kernels.stress import XY, XZ, YY, YZ, ZZ, stress
+from .kernels.stress import XY, XZ, stress
 from .rheology import Rheology
 
 
@@ -107,9 +107,6 @@ def normal_stresses(uy, uz, m, eps, c1, p1, c2, p2, c3, p3, i_char, delta, out_a
             out_all[i, c] = out[c]
 
 
-_ = (YY, ZZ, YZ)  # component indices used by the tests through this module
-
-
 @dataclass
 class Problem:
     """Everything the discrete residual needs besides u."""
@@ -120,6 +117,7 @@ class Problem:
     epsilon: float
     i_char: float
     delta: float = 0.0
+    source: np.ndarray | None = None  # body force (nsigma, ny); None: tan(theta) everywhere
     law_args: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
@@ -194,7 +192,8 @@ def residual(prob: Problem, u: np.ndarray) -> np.ndarray:
     """Discrete x-momentum residual divided by J = L h (units of the PDE), shape (nsigma, ny).
 
     R = [F^xi_{j+1/2} - F^xi_{j-1/2}]/dxi + [F^sigma_{k+1/2} - F^sigma_{k-1/2}]/dsigma
-        + L h tan(theta),  F^xi = h eps sigma_xy,  F^sigma = L (sigma_xz - eps z_y sigma_xy);
+        + L h f,   F^xi = h eps sigma_xy,   F^sigma = L (sigma_xz - eps z_y sigma_xy),
+    f = tan(theta) (or ``prob.source``, for manufactured solutions);
     F^xi = 0 on the contact-line faces (h = 0), F^sigma = 0 on the surface.
     """
     g = prob.grid
@@ -204,9 +203,8 @@ def residual(prob: Problem, u: np.ndarray) -> np.ndarray:
     fxi[:, 1:-1] = prob._hf[None, :] * prob.epsilon * f["xi"]["sxy"]
     fsg = np.zeros((n + 1, m))
     fsg[:-1] = g.L * (f["sigma"]["sxz"] - prob.epsilon * prob._zy_sig * f["sigma"]["sxy"])
-    r = (np.diff(fxi, axis=1) / g.dxi + np.diff(fsg, axis=0) / g.dsigma
-         + (g.L * g.h * prob.tan_theta)[None, :])
-    return r / g.jacobian[None, :]
+    r = (np.diff(fxi, axis=1) / g.dxi + np.diff(fsg, axis=0) / g.dsigma) / g.jacobian[None, :]
+    return r + (prob.tan_theta if prob.source is None else prob.source)
 
 
 def jacobian_fd(prob: Problem, u: np.ndarray, r0: np.ndarray | None = None) -> sp.csc_matrix:
@@ -240,12 +238,20 @@ def jacobian_fd(prob: Problem, u: np.ndarray, r0: np.ndarray | None = None) -> s
                          shape=(n * m, n * m))
 
 
-def newton(prob: Problem, u: np.ndarray, tol: float = 1e-10, max_iter: int = 50
-           ) -> tuple[np.ndarray, int, float, list[float]]:
-    """Newton with backtracking on max|R|; returns (u, iterations, max|R|, history)."""
+def newton(prob: Problem, u: np.ndarray, tol: float = 1e-10, max_iter: int = 50,
+           merit: str = "l2") -> tuple[np.ndarray, int, float, list[float]]:
+    """Newton with backtracking; returns (u, iterations, max|R|, history of max|R|).
+
+    Converged when max|R| <= tol. A step is accepted when the merit function decreases:
+    ``"l2"``, sum of R^2 (the default), or ``"max"``, max|R|.
+    """
+    def norms(res):
+        return float(np.max(np.abs(res))), float(np.sum(res * res)) if merit == "l2" else None
+
     u = np.array(u, dtype=float)
     r = residual(prob, u)
-    rnorm = float(np.max(np.abs(r)))
+    rnorm, phi = norms(r)
+    phi = rnorm if phi is None else phi
     history = [rnorm]
     it = 0
     while rnorm > tol and it < max_iter:
@@ -258,17 +264,42 @@ def newton(prob: Problem, u: np.ndarray, tol: float = 1e-10, max_iter: int = 50
             trial = u + lam * du
             with np.errstate(all="ignore"):
                 rt = residual(prob, trial)
-            new = float(np.max(np.abs(rt)))
-            if np.isfinite(new) and (new < rnorm or new <= tol):
+            new, phi_new = norms(rt)
+            phi_new = new if phi_new is None else phi_new
+            if np.isfinite(phi_new) and (phi_new < phi or new <= tol):
                 accepted = True
                 break
             lam *= 0.5
         if not accepted:
             break
-        u, r, rnorm = trial, rt, new
+        u, r, rnorm, phi = trial, rt, new, phi_new
         history.append(rnorm)
         it += 1
     return u, it, rnorm, history
+
+
+def inertial_numbers(prob: Problem, u: np.ndarray) -> dict[str, np.ndarray]:
+    """Local I on the interior xi-faces and the sigma-faces (base and interior)."""
+    out = {}
+    for key, d in face_fields(prob, u).items():
+        g = np.sqrt(prob.epsilon**2 * d["uy"] ** 2 + d["uz"] ** 2 + 4 * prob.delta**2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[key] = np.where(d["p"] > 0, prob.i_char * g / np.sqrt(d["p"]), np.inf)
+    return out
+
+
+def max_inertial_number(prob: Problem, u: np.ndarray) -> float:
+    with np.errstate(all="ignore"):
+        vals = [np.nanmax(v) for v in inertial_numbers(prob, u).values()]
+    return float(max(vals))
+
+
+def _peak_of_mu_over_c(rheology: Rheology) -> float | None:
+    """The I where mu1/C (N2 = 0) is largest, or None if it rises over the whole range."""
+    i = np.logspace(-6, 4, 4001)
+    ratio = rheology.mu1(i) / rheology.C(i)
+    k = int(np.argmax(ratio))
+    return None if k == i.size - 1 else float(i[k])
 
 
 @dataclass
@@ -340,14 +371,25 @@ def solve_rectilinear(channel: Channel, rheology: Rheology, theta: float, epsilo
         nonlocal u_prev, h_prev
         g = TerrainGrid(channel, level, ny, nsigma)
         prob = Problem(g, rheology, theta, epsilon, I_char, delta)
+        bagnold = _initial_guess(asym, g)
         if u_prev is None:
-            u_init = _initial_guess(asym, g)
+            u, its, rn, _ = newton(prob, bagnold, tol=tol)
         else:  # previous level, rescaled like Bagnold columns (u ~ h^(3/2))
-            u_init = u_prev * (g.h.max() / h_prev) ** 1.5
-        u, its, rn, _ = newton(prob, u_init, tol=tol)
+            u, its, rn, _ = newton(prob, u_prev * (g.h.max() / h_prev) ** 1.5, tol=tol)
+            if not (rn <= tol and np.all(np.isfinite(u))):  # retry from the Bagnold columns
+                u, its2, rn, _ = newton(prob, bagnold, tol=tol)
+                its += its2
         if not (rn <= tol and np.all(np.isfinite(u))):
+            i_max = max_inertial_number(prob, u)
+            i_peak = _peak_of_mu_over_c(rheology)
+            hint = ""
+            if i_peak is not None and i_max > i_peak:
+                hint = (f"; the local I reaches {i_max:.3g}, beyond I = {i_peak:.3g} where "
+                        "mu1/C peaks: I grows without bound towards the free surface wherever "
+                        "u_y != 0 (p -> 0 there), most near the contact lines, and the law "
+                        "then loses monotonicity (a steady rectilinear state may not exist)")
             raise SolverError(f"rectilinear Newton at fill level {level:.12g}: max|R| = {rn:.3e}"
-                              f" after {its} iterations (tolerance {tol:g})")
+                              f" after {its} iterations (tolerance {tol:g}){hint}")
         u_prev, h_prev = u, g.h.max()
         return g, u, its, rn, g.integrate(u)
 
@@ -358,28 +400,31 @@ def solve_rectilinear(channel: Channel, rheology: Rheology, theta: float, epsilo
         levels.append((fill_level, q))
         return RectilinearSolution(g, u, fill_level, g.y_left, g.y_right, q, its, 1, rn, levels,
                                    time.perf_counter() - t0)
-    # secant on b_c, the first step with the slope of the asymptotic closure (4.34)
+    # secant on log(flux) against log(b_c - b_bottom) (flux ~ depth^alpha: nearly linear), the
+    # first step with the exponent alpha of the asymptotic closure (4.34)
+    b0 = channel.b_bottom
     c0 = asym.fill_level
     g, u, its, rn, q0 = solve_at(c0)
     total_its += its
     levels.append((c0, q0))
-    dc = 1e-6 * max(1.0, c0 - channel.b_bottom)
-    slope = (asym.flux_of_level(c0 + dc) - asym.flux_of_level(c0 - dc)) / (2 * dc)
-    c_old, q_old = c0, q0
-    c_new = c0 - (q0 - 1.0) / slope
+    x0 = math.log(c0 - b0)
+    dx = 1e-6
+    alpha = (math.log(asym.flux_of_level(b0 + math.exp(x0 + dx)))
+             - math.log(asym.flux_of_level(b0 + math.exp(x0 - dx)))) / (2 * dx)
+    x_old, f_old = x0, math.log(q0)
+    x_new = x0 - f_old / alpha
     outer = 1
     q = q0
     while abs(q - 1.0) > flux_tol and outer < max_outer:
-        g, u, its, rn, q = solve_at(c_new)
+        g, u, its, rn, q = solve_at(b0 + math.exp(x_new))
         total_its += its
-        levels.append((c_new, q))
+        levels.append((b0 + math.exp(x_new), q))
         outer += 1
-        if abs(q - 1.0) <= flux_tol:
+        f_new = math.log(q)
+        if abs(q - 1.0) <= flux_tol or f_new == f_old:
             break
-        if q == q_old:
-            break
-        c_next = c_new - (q - 1.0) * (c_new - c_old) / (q - q_old)
-        c_old, q_old, c_new = c_new, q, c_next
+        x_next = x_new - f_new * (x_new - x_old) / (f_new - f_old)
+        x_old, f_old, x_new = x_new, f_new, x_next
     level = levels[-1][0]
     if abs(q - 1.0) > flux_tol:
         raise SolverError(f"rectilinear flux closure: flux {q:.12g} after {outer} fill levels")

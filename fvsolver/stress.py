@@ -33,6 +33,8 @@ def stress_reference(grad: np.ndarray, adv: np.ndarray, p: float, rheology: Rheo
     mu1 = rheology.mu1(inertial)
     n1 = rheology.N1(inertial)
     n2 = rheology.N2(inertial)
+    if norm2 == 0:  # no deformation and no regularisation: isotropic (a rigid zone)
+        return -p * eye, float(inertial)
     sigma = p * (-eye + mu1 / norm * (d - np.trace(d) / 3 * eye)
                  + (n1 / 2 + n2) / norm2 * (d2 - np.trace(d2) / 3 * eye)
                  - n1 / (4 * norm2) * (adv + d @ w - w @ d))

@@ -96,3 +96,11 @@ def test_zero_pressure_is_finite():
     rh = make_rheology(RHEOLOGIES["barker-gray-linear"])
     out, inertial = kernel(rh, [0.1, 1.0, 0, 0, 0, 0], np.zeros((3, 3)), 0.0, 0.1)
     assert np.all(out == 0) and np.isfinite(inertial)
+
+
+def test_rest_without_regularisation_is_isotropic_not_nan():
+    rh = make_rheology(RHEOLOGIES["jop-constant"])
+    out, _ = kernel(rh, [0.0] * 6, np.zeros((3, 3)), 0.5, 0.1, delta=0.0)
+    np.testing.assert_array_equal(out, [-0.5, -0.5, -0.5, 0, 0, 0])
+    ref, _ = stress_reference(np.zeros((3, 3)), np.zeros((3, 3)), 0.5, rh, I_CHAR, 0.0)
+    np.testing.assert_array_equal(ref, -0.5 * np.eye(3))

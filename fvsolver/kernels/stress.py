@@ -91,9 +91,14 @@ def stress(uy, uz, vy, vz, wy, wz, eps, adv, p, c1, p1, c2, p2, c3, p3, i_char, 
     mu = law_value(c1, p1, inertial)
     n1 = law_value(c2, p2, inertial)
     n2 = law_value(c3, p3, inertial)
-    a = mu / norm
-    b = (0.5 * n1 + n2) / norm2
-    c = -0.25 * n1 / norm2
+    if norm2 == 0.0:  # no deformation and no regularisation: isotropic (a rigid zone)
+        a = 0.0
+        b = 0.0
+        c = 0.0
+    else:
+        a = mu / norm
+        b = (0.5 * n1 + n2) / norm2
+        c = -0.25 * n1 / norm2
     trd3 = (dxx + dyy + dzz) / 3.0
     trs3 = trd2 / 3.0
     out[XX] = p * (-1.0 + a * (dxx - trd3) + b * (sxx - trs3) + c * (adv[XX] + cxx))
