@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 CASE   ?= cases/parabola-29deg
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-all lint bench clean
+.PHONY: run test test-all lint clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)

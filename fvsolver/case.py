@@ -8,6 +8,7 @@ the file, the key, the value and what is allowed (exit code 2).
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import tomllib
 from dataclasses import dataclass
@@ -237,6 +238,8 @@ def load_case(directory: str | Path, overrides: list[str] | None = None) -> Case
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML: {exc}", file=file) from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=file) from None
     try:
         data = apply_overrides(data, overrides or [])
         return _resolve(data, directory, file)
@@ -310,6 +313,14 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
     if solver["control"] == "area" and "area" not in solver:
         raise InputError("control = 'area' needs the cross-section area: area = ... (> 0)",
                          key="solver.area")
+    if solver["control"] == "area":
+        raise InputError("control = 'area' is not available in this version; allowed: 'flux'",
+                         key="solver.control")
+    if solver["method"] == "full" and channel_table["shape"] != "flat":
+        raise InputError(
+            f"method = 'full' is available for shape 'flat' only in this version (the "
+            f"two-dimensional full solver is being built), not for '{channel_table['shape']}'; "
+            "allowed: 'asymptotic'", key="solver.method")
     if solver["control"] == "flux" and "area" in solver:
         raise InputError(f"area = {solver['area']!r} is only used with control = 'area'",
                          key="solver.area")
@@ -397,7 +408,7 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, int):
         return str(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return json.dumps(v)  # JSON string escapes are valid TOML basic-string escapes
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, dict):

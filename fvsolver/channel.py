@@ -261,8 +261,12 @@ def read_table(path: Path, key: str = "channel.file") -> tuple[np.ndarray, np.nd
     if not path.is_file():
         raise InputError(f"file = '{path.name}': no such file (looked in {path.parent.name}/)",
                          key=key)
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path.name} is not UTF-8 text ({exc.reason} at byte {exc.start})",
+                         key=key) from None
     rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
     if not rows:
         raise InputError(f"{path.name} is empty", key=key)

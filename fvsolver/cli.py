@@ -76,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     except SolverError as exc:
         print(f"fvsolver: solver error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # an output folder that cannot be made, a file that cannot be read
+        print(f"fvsolver: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_INPUT
 
 
 def _dispatch(args) -> int:
@@ -106,18 +109,22 @@ def _dispatch(args) -> int:
     out = output_dir(case, args.out)
     log = Log(out / "log.txt", quiet=getattr(args, "quiet", False))
     try:
-        log(f"fvsolver {__version__} {args.command} {case.file}")
-        write_resolved(case, out)
-        if args.command == "asymptotic":
-            run_asymptotic(case, out, log)
-            return 0
-        # run: the asymptotic solution always, then the chosen method
-        run_asymptotic(case, out, log)
-        if case.method == "full":
-            run_full(case, out, log)
-        return 0
+        return _solve(args, case, out, log)
+    except InputError as exc:  # raised while solving: name the case file too
+        if exc.file is None:
+            exc.file = case.file
+        raise
     finally:
         log.close()
+
+
+def _solve(args, case, out, log) -> int:
+    log(f"fvsolver {__version__} {args.command} {case.file}")
+    write_resolved(case, out)
+    run_asymptotic(case, out, log)  # `run` always writes the asymptotic solution too
+    if args.command == "run" and case.method == "full":
+        run_full(case, out, log)
+    return 0
 
 
 def entry() -> None:  # console script

@@ -69,7 +69,12 @@ def case_attributes(case: Case) -> dict:
 def write_resolved(case: Case, out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "case.resolved.toml"
-    text = dump_toml(case.resolved, header=f"Every value used by fvsolver for {case.file}")
+    resolved = case.resolved
+    if "file" in resolved["channel"]:  # keep the table reachable from the output folder
+        table = (case.directory / resolved["channel"]["file"]).resolve()
+        channel = dict(resolved["channel"], file=os.path.relpath(table, out.resolve()))
+        resolved = dict(resolved, channel=channel)
+    text = dump_toml(resolved, header=f"Every value used by fvsolver for {case.file}")
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)
@@ -129,17 +134,20 @@ def run_full(case: Case, out: Path, log: Log) -> None:
     n = case.nsigma
     col = solve_column(case.rheology, case.theta, case.I_char, n,
                        delta=solver["regularisation"], tol=solver["tolerance"],
-                       max_iter=min(solver["max_iterations"], 1000))
+                       max_iter=solver["max_iterations"])
     wall = time.perf_counter() - t0
     ny = case.ny
     sigma = col.z.copy()
     y = -0.5 + (np.arange(ny) + 0.5) / ny
     b, s = np.zeros(ny), np.ones(ny)
     p_faces = np.append(col.p_faces, 0.0)
-    p_c = 0.5 * (p_faces[:-1] + p_faces[1:])  # p is linear in z: exact at the centres
+    p_c = 0.5 * (p_faces[:-1] + p_faces[1:])  # mean of the face pressures around each cell
     g = np.append(col.u[0] / (0.5 / n), np.diff(col.u) * n)  # face gradients below each cell
-    g_c = np.append(0.5 * (g[:-1] + g[1:]), g[-1])
-    inertial = case.I_char * g_c / np.sqrt(p_c)
+    # I where the solver evaluates it (faces below each cell), averaged to the centres; the
+    # surface face has p = 0, so the top cell takes the face below it
+    i_faces = case.I_char * np.sqrt(g**2 + 4 * solver["regularisation"] ** 2) / np.sqrt(
+        col.p_faces)
+    inertial = np.append(0.5 * (i_faces[:-1] + i_faces[1:]), i_faces[-1])
     column = lambda a: np.repeat(a[:, None], ny, axis=1)  # noqa: E731
     fields = {"u": column(col.u), "v": np.zeros((n, ny)), "w": np.zeros((n, ny)),
               "p": column(p_c), "inertial_number": column(inertial)}

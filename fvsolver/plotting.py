@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import matplotlib
@@ -12,6 +13,19 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 SURFACE = dict(color="tab:red", lw=1.5)
+
+
+def save(fig, path: Path) -> Path:
+    """Save a PNG atomically (temporary file, then rename) and close the figure."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        fig.savefig(tmp, dpi=130, format="png")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if tmp.exists():
+            tmp.unlink()
+    return path
 BASE = dict(color="saddlebrown", lw=1.5)
 
 
@@ -71,9 +85,7 @@ def figure_base_flow(path: Path, y, z, b, s, u, title: str = "") -> Path:
     left.invert_xaxis()
     if title:
         fig.suptitle(title)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def figure_secondary_flow(path: Path, y, z, b, s, v, w, psi, labels=("v", "w"),
@@ -89,9 +101,7 @@ def figure_secondary_flow(path: Path, y, z, b, s, v, w, psi, labels=("v", "w"),
     axes[-1].set_xlabel(r"$\tilde y$")
     if title:
         fig.suptitle(title)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def asymptotic_figures(directory: Path, y, z, b, s, fields: dict, title: str = "") -> list[Path]:

@@ -30,6 +30,7 @@ def stress_reference(grad: np.ndarray, adv: np.ndarray, p: float, rheology: Rheo
     norm2 = 0.5 * np.trace(d2) + delta**2
     norm = np.sqrt(norm2)
     inertial = I_CAP if p <= 0 else min(i_char * 2 * norm / np.sqrt(p), I_CAP)
+    p = max(p, 0.0)  # a negative pressure carries no stress
     mu1 = rheology.mu1(inertial)
     n1 = rheology.N1(inertial)
     n2 = rheology.N2(inertial)

@@ -232,8 +232,7 @@ def test_full_run_on_the_flat_bed_is_the_exact_bagnold_column(tmp_path):
         errors.append(np.abs(full["u"] - asym["u"]).max() / asym["u"].max())
         assert attrs["residual"] < 1e-11 and attrs["iterations"] > 0
         assert "wall_time_s" in attrs
-        inner = full["inertial_number"][:-1]  # I = I0 away from the surface cell
-        np.testing.assert_allclose(inner, attrs["I0"], rtol=2e-2)
+        np.testing.assert_allclose(full["inertial_number"], attrs["I0"], rtol=2e-3)
     assert errors[1] < errors[0] / 2.5  # converging at about order 1.5 in max norm
 
 
@@ -241,3 +240,48 @@ def test_resume_without_checkpoints_is_refused(tmp_path, capsys):
     d = make_case(tmp_path)
     assert main(["run", str(d), "--resume", "--quiet"]) == 2
     assert "--resume" in capsys.readouterr().err
+
+
+def test_resolved_case_of_a_table_case_and_an_odd_title_is_valid(tmp_path):
+    src = ROOT / "cases" / "measured-section"
+    d = tmp_path / "table-case"
+    d.mkdir()
+    (d / "channel.csv").write_text((src / "channel.csv").read_text())
+    text = (src / "case.toml").read_text().replace(
+        'title = "', 'title = "line one\\nline two \\"quoted\\" \\u00e9 ')
+    (d / "case.toml").write_text(text)
+    assert main(["asymptotic", str(d), "--quiet", "--set", "output.figures=false"]) == 0
+    resolved = d / "output" / "case.resolved.toml"
+    data = tomllib.loads(resolved.read_text())
+    assert data["title"].startswith("line one\nline two \"quoted\" \u00e9")
+    assert main(["check", str(resolved)]) == 0  # the table is found from the output folder
+
+
+def test_unreadable_inputs_and_outputs_exit_2(tmp_path, capsys):
+    d = tmp_path / "binary"
+    d.mkdir()
+    (d / "case.toml").write_bytes(b"\xff\xfe\x00")
+    assert main(["check", str(d)]) == 2
+    assert "UTF-8" in capsys.readouterr().err
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    assert main(["asymptotic", str(make_case(tmp_path)), "--out", str(blocker)]) == 2
+    assert "a-file" in capsys.readouterr().err
+
+
+def test_options_not_available_yet_are_refused_at_check(tmp_path, capsys):
+    d = make_case(tmp_path, _replace('method = "asymptotic"', 'method = "full"'))
+    assert main(["check", str(d)]) == 2
+    assert "solver.method" in capsys.readouterr().err
+    e = make_case(tmp_path, _replace('method = "asymptotic"',
+                                     'method = "asymptotic"\ncontrol = "area"\narea = 1.0'),
+                  name="area")
+    assert main(["check", str(e)]) == 2
+    assert "solver.control" in capsys.readouterr().err
+
+
+def test_errors_found_while_solving_name_the_file(tmp_path, capsys):
+    d = make_case(tmp_path, _replace('shape = "parabola"', 'shape = "cosine"\nwavelength = 1.01'))
+    assert main(["asymptotic", str(d), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "case.toml" in err and "channel" in err and "overflow" in err

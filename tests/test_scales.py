@@ -72,3 +72,16 @@ def test_dimensional_flux_round_trip(reference_rheology, channel):
     flux = sc.bulk_density * 0.4 * (i0 / d) * math.sqrt(phi * g * math.cos(theta) / c) * q1
     assert flux == pytest.approx(LAB["flux"], rel=1e-9)
     assert sc.epsilon == pytest.approx(sc.H / sc.W)
+
+
+def test_asymmetric_depth_scale_is_the_mean_of_the_two_sides(reference_rheology):
+    """(3.17) for an asymmetric channel: b~(y_b - 1/2) + b~(y_b + 1/2) = 2 in units of H."""
+    theta = math.radians(29.0)
+    i_char = reference_rheology.characteristic_inertial_number(theta)
+    channel = Polynomial([0.004, 0.02, 3.0, 5.0])
+    sc = dimensional_scales(channel, theta, i_char, **LAB)
+    ch = nondimensionalise(channel, sc)
+    left, right = ch.b(ch.y_bottom - 0.5), ch.b(ch.y_bottom + 0.5)
+    assert abs(left - right) > 0.05  # really asymmetric
+    assert left + right == pytest.approx(2.0, rel=1e-12)
+    assert ch.b(ch.y_bottom) == pytest.approx(0.0, abs=1e-14)

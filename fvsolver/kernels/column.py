@@ -44,7 +44,7 @@ def shear_stress(g, p, c1, p1, c2, p2, c3, p3, i_char, delta, adv, out):
 def shear_stress_slope(g, p, c1, p1, i_char, delta):
     """d(tau)/dg for simple shear: p [mu1'(I) dI/dg g/(2|D|) + mu1 delta^2 / (2 |D|^3)]."""
     nd = math.sqrt(0.25 * g * g + delta * delta)
-    if p <= 0.0:
+    if p <= 0.0 or nd == 0.0:
         return 0.0
     sqp = math.sqrt(p)
     inertial = i_char * 2.0 * nd / sqp

@@ -101,6 +101,7 @@ def stress(uy, uz, vy, vz, wy, wz, eps, adv, p, c1, p1, c2, p2, c3, p3, i_char, 
         c = -0.25 * n1 / norm2
     trd3 = (dxx + dyy + dzz) / 3.0
     trs3 = trd2 / 3.0
+    p = pp  # a negative pressure (a transient of an iteration) carries no stress
     out[XX] = p * (-1.0 + a * (dxx - trd3) + b * (sxx - trs3) + c * (adv[XX] + cxx))
     out[YY] = p * (-1.0 + a * (dyy - trd3) + b * (syy - trs3) + c * (adv[YY] + cyy))
     out[ZZ] = p * (-1.0 + a * (dzz - trd3) + b * (szz - trs3) + c * (adv[ZZ] + czz))
