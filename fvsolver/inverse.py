@@ -127,6 +127,16 @@ def _run_around(mask: np.ndarray, k: int) -> tuple[int, int]:
     return i0, i1
 
 
+def _check_base_spread(bw: np.ndarray, sig_b: float, tiny: float, name: str) -> None:
+    b_spread = float(np.ptp(bw))
+    if not b_spread > 10 * sig_b + tiny:
+        raise InputError(
+            f"the base varies by only {b_spread:.3g} m over the wetted region (noise "
+            f"{sig_b:.3g} m), so r = s_y / b_y cannot be measured; allowed: a curved channel "
+            "whose base rises across the flow by much more than its noise",
+            file=name, key="column b")
+
+
 def _ols(x: np.ndarray, v: np.ndarray) -> tuple[float, float, np.ndarray, float]:
     """v = slope x + intercept: (slope, intercept, covariance [[ss, si], [si, ii]], rms)."""
     n = x.size
@@ -287,6 +297,7 @@ def estimate(y, s, b, params: dict, n1: float | None = None,
     if i1 - i0 < 3:
         raise _too_few(name, i1 - i0, t1)
     region = (i0, i1)
+    _check_base_spread(b[i0:i1], sig_b, tiny, name)
     for _ in range(4):  # re-select on the predicted depth until the region is stable
         r1, c1, _, _ = _ols(b[i0:i1], s[i0:i1])
         h_model = c1 - (1 - r1) * b
@@ -299,13 +310,7 @@ def estimate(y, s, b, params: dict, n1: float | None = None,
     if i1 - i0 < MIN_WETTED:
         raise _too_few(name, i1 - i0, threshold)
     yw, sw, bw = y[i0:i1], s[i0:i1], b[i0:i1]
-    b_spread = float(np.ptp(bw))
-    if not b_spread > 10 * sig_b + tiny:
-        raise InputError(
-            f"the base varies by only {b_spread:.3g} m over the wetted region (noise "
-            f"{sig_b:.3g} m), so r = s_y / b_y cannot be measured; allowed: a curved channel "
-            "whose base rises across the flow by much more than its noise",
-            file=name, key="column b")
+    _check_base_spread(bw, sig_b, tiny, name)
     r_reg, c_reg, cov_reg, rms_reg = _ols(bw, sw)
     if not r_reg < 1:
         raise InputError(
@@ -617,6 +622,9 @@ def add_arguments(p) -> None:
 
 
 def main_infer(args) -> int:
+    if args.seed < 0:
+        raise InputError(f"--seed {args.seed} is not allowed; allowed: an integer >= 0",
+                         key="--seed")
     if args.bootstrap < 0:
         raise InputError(f"--bootstrap {args.bootstrap} is not allowed; allowed: an integer "
                          ">= 0 (0: linearised uncertainties)", key="--bootstrap")

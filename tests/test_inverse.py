@@ -408,3 +408,17 @@ def test_shipped_synthetic_profiles(tmp_path, capsys):
     assert np.all(np.abs(z_n2) < 3), z_n2
     assert np.all(np.abs(z_i) < 3), z_i
     assert np.count_nonzero(np.abs(z_n2) < 1) >= 3, z_n2
+
+
+def test_flat_noise_free_base_and_negative_seed_exit_2(tmp_path, capsys):
+    y = np.linspace(-0.05, 0.05, 201)
+    b = np.where(np.abs(y) < 0.03, 0.0, (np.abs(y) - 0.03) * 0.5)
+    s = np.where(np.abs(y) < 0.03, 0.004, b)
+    path = tmp_path / "flat.csv"
+    path.write_text("y,s,b\n" + "".join(f"{a},{c},{e}\n" for a, c, e in zip(y, s, b)))
+    common = ["--theta-deg", "25", "--flux-kg-s", "0.08", "--grain-diameter-m", "1.5e-4",
+              "--particle-density-kg-m3", "2500", "--volume-fraction", "0.6"]
+    assert main(["infer", str(path), *common, "--out", str(tmp_path / "o")]) == 2
+    assert "column b" in capsys.readouterr().err
+    assert main(["infer", str(path), *common, "--seed", "-1"]) == 2
+    assert "--seed" in capsys.readouterr().err
