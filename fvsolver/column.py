@@ -18,13 +18,6 @@ from .rheology import Rheology
 from .stress import stress_reference, velocity_gradient
 
 
-def _law_args(rheology: Rheology) -> tuple:
-    args = []
-    for law in (rheology.mu1, rheology.N1, rheology.N2):
-        args += [law.code, law.packed]
-    return tuple(args)
-
-
 def column_residual_reference(u, dz, p_faces, rheology, i_char, delta, tan_theta):
     """NumPy reference of :func:`fvsolver.kernels.column.column_residual`."""
     n = u.size
@@ -66,7 +59,7 @@ def solve_column(rheology: Rheology, theta: float, i_char: float, n: int, delta:
     z = (np.arange(n) + 0.5) * dz
     z_faces = np.arange(n) * dz
     u = np.array(z * (2 - z), dtype=float) if u0 is None else np.array(u0, dtype=float)
-    args = _law_args(rheology)
+    args = rheology.kernel_args()
     tan_t = math.tan(theta)
     p_faces = (1 - z_faces) / rheology.C(rheology.steady_inertial_number(theta).I0)
     history = np.zeros(max_iter)

@@ -39,13 +39,6 @@ from .kernels.stress import XY, XZ, stress
 from .rheology import Rheology
 
 
-def _law_args(rheology: Rheology) -> tuple:
-    args = []
-    for law in (rheology.mu1, rheology.N1, rheology.N2):
-        args += [law.code, law.packed]
-    return tuple(args)
-
-
 @njit(cache=True)
 def face_pressure(g2, m, c2, p2, i_char, delta):
     """p with sigma_zz = -m for the rectilinear gradient, g2 = eps^2 u_y^2 + u_z^2.
@@ -121,7 +114,7 @@ class Problem:
     law_args: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
-        self.law_args = _law_args(self.rheology)
+        self.law_args = self.rheology.kernel_args()
         self.tan_theta = math.tan(self.theta)
         g = self.grid
         self._zy_xi = g.zy_xi_faces()[:, 1:-1]

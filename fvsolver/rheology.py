@@ -272,6 +272,11 @@ class Rheology:
         """False when N1 = N2 = 0 identically (the second-order terms can be skipped)."""
         return not (self.N1.is_zero and self.N2.is_zero)
 
+    def kernel_args(self) -> tuple:
+        """(code, packed) of mu1, N1 and N2 in turn: the law arguments of every kernel."""
+        return (self.mu1.code, self.mu1.packed, self.N1.code, self.N1.packed,
+                self.N2.code, self.N2.packed)
+
     def A(self, i):
         return 1 - (2 * self.N1(i) + self.N2(i)) / 3
 

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from fvsolver.column import (
-    _law_args,
     column_residual_reference,
     exact_bagnold,
     solve_column,
@@ -41,7 +40,7 @@ def test_kernel_residual_equals_numpy_reference(name, rng):
     p = rng.uniform(0.0, 1.0, n)
     for delta in (0.0, 1e-3):
         res = np.empty(n)
-        kc.column_residual(u, dz, p, *_law_args(rh), i_char, delta, math.tan(THETA), res)
+        kc.column_residual(u, dz, p, *rh.kernel_args(), i_char, delta, math.tan(THETA), res)
         ref = column_residual_reference(u, dz, p, rh, i_char, delta, math.tan(THETA))
         np.testing.assert_allclose(res, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
 

@@ -19,7 +19,6 @@ from fvsolver.grid import TerrainGrid
 from fvsolver.kernels.stress import XY, XZ, YY, YZ, ZZ
 from fvsolver.rectilinear import (
     Problem,
-    _law_args,
     face_pressure,
     face_stresses,
     jacobian_fd,
@@ -57,9 +56,9 @@ def test_face_pressure_makes_the_rectilinear_state_exact(n1, delta, rng):
     uy, uz = rng.normal(size=k), rng.normal(size=k)
     m = rng.uniform(0.01, 2.0, k)
     full = np.empty((k, 6))
-    normal_stresses(uy, uz, m, eps, *_law_args(rh), i_char, delta, full)
+    normal_stresses(uy, uz, m, eps, *rh.kernel_args(), i_char, delta, full)
     sxy, sxz, pf = np.empty(k), np.empty(k), np.empty(k)
-    face_stresses(uy, uz, m, eps, *_law_args(rh), i_char, delta, sxy, sxz, pf)
+    face_stresses(uy, uz, m, eps, *rh.kernel_args(), i_char, delta, sxy, sxz, pf)
     np.testing.assert_allclose(full[:, ZZ], -m, rtol=1e-13)
     np.testing.assert_allclose(full[:, YY], -m, rtol=1e-13)
     np.testing.assert_allclose(full[:, YZ], 0.0, atol=1e-14)
