@@ -5,44 +5,18 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .atomic import atomic_write
 from .profiles import Profile
 
 if TYPE_CHECKING:
     from .inverse import Estimate
 
 # ---- writing ------------------------------------------------------------------------------
-def _current_umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _current_umask()
-
-
-def _atomic_write(path: Path, writer, binary: bool = False) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
-        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8",
-                                                                            "newline": ""})) as fh:
-            writer(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def _clean(obj):
     if isinstance(obj, dict):
         return {k: _clean(v) for k, v in obj.items()}
@@ -58,7 +32,7 @@ def _clean(obj):
 
 def write_json(path: Path, record: dict) -> Path:
     text = json.dumps(_clean(record), indent=2) + "\n"
-    return _atomic_write(path, lambda fh: fh.write(text))
+    return atomic_write(path, lambda fh: fh.write(text))
 
 
 TABLE_COLUMNS = ("file", "theta_deg", "flux_kg_s", "inertial_number", "inertial_number_std",
@@ -103,11 +77,11 @@ def write_table(path: Path, records: list[dict]) -> Path:
         for row in rows:
             w.writerow([fmt(row.get(c)) for c in cols])
 
-    return _atomic_write(path, writer)
+    return atomic_write(path, writer)
 
 
 def _savefig(fig, path: Path) -> Path:
-    return _atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=130), binary=True)
+    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=130), binary=True)
 
 
 def figure_profile(path: Path, profile: Profile, est: Estimate, rec: dict) -> Path:

@@ -8,7 +8,6 @@ paper's scaling (3.19)-(3.22).
 
 from __future__ import annotations
 
-import os
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
@@ -17,6 +16,7 @@ import netCDF4
 import numpy as np
 
 from . import __version__
+from .atomic import atomic_path
 
 #: long_name and comment of every variable fvsolver writes.
 VARIABLES: dict[str, tuple[str, str]] = {
@@ -45,56 +45,49 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
                  s: np.ndarray, fields: dict[str, np.ndarray], attrs: dict) -> Path:
     """Write one solution file atomically; ``fields`` maps names to (sigma, y) arrays."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     for name, arr in fields.items():
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"refusing to write {path.name}: field {name} has NaN or Inf")
-    try:
-        with netCDF4.Dataset(tmp, "w", format="NETCDF4") as ds:
-            ds.Conventions = "CF-1.11"
-            ds.fvsolver_version = __version__
-            ds.source = "fvsolver"
-            for key, value in attrs.items():
-                ds.setncattr(key, _attr(value))
-            ds.createDimension("sigma", sigma.size)
-            ds.createDimension("y", y.size)
-            v = ds.createVariable("y", "f8", ("y",))
-            v.long_name = "cross-stream position of the column centres, in units of W"
+    with atomic_path(path) as tmp, netCDF4.Dataset(tmp, "w", format="NETCDF4") as ds:
+        ds.Conventions = "CF-1.11"
+        ds.fvsolver_version = __version__
+        ds.source = "fvsolver"
+        for key, value in attrs.items():
+            ds.setncattr(key, _attr(value))
+        ds.createDimension("sigma", sigma.size)
+        ds.createDimension("y", y.size)
+        v = ds.createVariable("y", "f8", ("y",))
+        v.long_name = "cross-stream position of the column centres, in units of W"
+        v.units = "1"
+        v[:] = y
+        v = ds.createVariable("sigma", "f8", ("sigma",))
+        v.long_name = "terrain-following coordinate sigma = (z - b) / (s - b)"
+        v.units = "1"
+        v.axis = "Z"
+        v.positive = "up"
+        v.comment = "0 on the base, 1 on the free surface"
+        v[:] = sigma
+        z = b[None, :] + sigma[:, None] * (s - b)[None, :]
+        v = ds.createVariable("z", "f8", ("sigma", "y"))
+        v.long_name = "height normal to the slope, in units of H"
+        v.units = "1"
+        v[:] = z
+        for name, long_name in (("b", "channel base height b(y), in units of H"),
+                                ("s", "free-surface height s(y), in units of H")):
+            v = ds.createVariable(name, "f8", ("y",))
+            v.long_name = long_name
             v.units = "1"
-            v[:] = y
-            v = ds.createVariable("sigma", "f8", ("sigma",))
-            v.long_name = "terrain-following coordinate sigma = (z - b) / (s - b)"
+            v.coordinates = "y"
+            v[:] = b if name == "b" else s
+        for name, arr in fields.items():
+            v = ds.createVariable(name, "f8", ("sigma", "y"), zlib=True, complevel=4)
+            long_name, comment = VARIABLES.get(name, (name, ""))
+            v.long_name = long_name
             v.units = "1"
-            v.axis = "Z"
-            v.positive = "up"
-            v.comment = "0 on the base, 1 on the free surface"
-            v[:] = sigma
-            z = b[None, :] + sigma[:, None] * (s - b)[None, :]
-            v = ds.createVariable("z", "f8", ("sigma", "y"))
-            v.long_name = "height normal to the slope, in units of H"
-            v.units = "1"
-            v[:] = z
-            for name, long_name in (("b", "channel base height b(y), in units of H"),
-                                    ("s", "free-surface height s(y), in units of H")):
-                v = ds.createVariable(name, "f8", ("y",))
-                v.long_name = long_name
-                v.units = "1"
-                v.coordinates = "y"
-                v[:] = b if name == "b" else s
-            for name, arr in fields.items():
-                v = ds.createVariable(name, "f8", ("sigma", "y"), zlib=True, complevel=4)
-                long_name, comment = VARIABLES.get(name, (name, ""))
-                v.long_name = long_name
-                v.units = "1"
-                v.coordinates = "z y"
-                if comment:
-                    v.comment = comment
-                v[:] = arr
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+            v.coordinates = "z y"
+            if comment:
+                v.comment = comment
+            v[:] = arr
     return path
 
 

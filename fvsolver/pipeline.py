@@ -12,6 +12,7 @@ import numpy as np
 
 from . import netcdf, plotting
 from .asymptotic import Asymptotic, solve_asymptotic
+from .atomic import atomic_write
 from .case import Case, dump_toml
 from .column import solve_column
 from .errors import InputError
@@ -75,9 +76,7 @@ def write_resolved(case: Case, out: Path) -> Path:
         channel = dict(resolved["channel"], file=os.path.relpath(table, out.resolve()))
         resolved = dict(resolved, channel=channel)
     text = dump_toml(resolved, header=f"Every value used by fvsolver for {case.file}")
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write(path, lambda fh: fh.write(text))
     return path
 
 

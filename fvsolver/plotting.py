@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -12,20 +11,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .atomic import atomic_write  # noqa: E402
+
 SURFACE = dict(color="tab:red", lw=1.5)
 
 
 def save(fig, path: Path) -> Path:
     """Save a PNG atomically (temporary file, then rename) and close the figure."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        fig.savefig(tmp, dpi=130, format="png")
-        os.replace(tmp, path)
+        return atomic_write(path, lambda fh: fig.savefig(fh, dpi=130, format="png"),
+                            binary=True)
     finally:
         plt.close(fig)
-        if tmp.exists():
-            tmp.unlink()
-    return path
 BASE = dict(color="saddlebrown", lw=1.5)
 
 

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import csv
 import itertools
-import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from .atomic import atomic_write
 from .case import load_case, parse_override
 from .errors import InputError
 from .pipeline import Log, output_dir, run_asymptotic, run_full, write_resolved
@@ -109,13 +109,14 @@ def sweep(case_dir: str, varies: list[str], base_overrides: list[str], out: str 
             print(f"sweep: {i + 1}/{len(jobs)} {' '.join(runs[i])}")
     table = root / "sweep.csv"
     columns = ["run", *keys, *sorted({k for r in rows for k in r})]
-    tmp = table.with_name(f".sweep.csv.{os.getpid()}.tmp")
-    with tmp.open("w", newline="") as fh:
+
+    def write(fh):
         writer = csv.DictWriter(fh, fieldnames=columns)
         writer.writeheader()
         for i, (ov, row) in enumerate(zip(runs, rows)):
             values = {k: parse_override(o)[1] for k, o in zip(keys, ov)}
             writer.writerow({"run": f"run-{i:04d}", **values, **row})
-    os.replace(tmp, table)
+
+    atomic_write(table, write)
     print(f"wrote {table}")
     return table
