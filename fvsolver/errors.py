@@ -35,3 +35,8 @@ class SolverError(RuntimeError):
     """The solver did not reach a steady state or diverged (exit code 3)."""
 
     exit_code = EXIT_SOLVER
+
+    def __init__(self, message: str, *, solution=None):
+        super().__init__(message)
+        #: the last good state, when the solver has one (written to restart.nc)
+        self.solution = solution

@@ -1,0 +1,303 @@
+"""The steady residual of the full solver on the staggered (xi, sigma) grid, as numba kernels.
+
+docs/numerics.md section 12 is the specification, term by term; the NumPy reference
+:func:`fvsolver.full_reference.reference_residual` transcribes the same text independently,
+and ``tests/test_full.py`` holds the two together.
+
+Everything is placed on the half-cell lattice K = 0..2n, J = 0..2ny: centres (odd, odd),
+xi-faces (odd, even), sigma-faces (even, odd), corners (even, even).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .stress import stress
+
+# gradient components on the lattice
+UY, UZ, VY, VZ, WY, WZ = 0, 1, 2, 3, 4, 5
+# stress components (as the stress kernel)
+XX, YY, ZZ, XY, XZ, YZ = 0, 1, 2, 3, 4, 5
+
+
+@njit(cache=True)
+def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY):
+    n, ny = u.shape
+    nk = 2 * n + 1
+    nj = 2 * ny + 1
+    L = yr - yl
+    dxi = 1.0 / ny
+    # geometry
+    S[0] = b_f[0]
+    S[nj - 1] = b_f[nj - 1]
+    for j in range(ny):
+        S[2 * j + 1] = s[j]
+    for j in range(ny - 1):
+        S[2 * j + 2] = 0.5 * (s[j] + s[j + 1])
+    for jj in range(nj):
+        H[jj] = S[jj] - b_f[jj]
+    H[0] = 0.0
+    H[nj - 1] = 0.0
+    SY[0] = 0.0
+    SY[nj - 1] = 0.0
+    for jj in range(1, nj - 1):
+        SY[jj] = (S[jj + 1] - S[jj - 1]) / (L * dxi)
+    # zero everything
+    for kk in range(nk):
+        for jj in range(nj):
+            U[kk, jj] = 0.0
+            V[kk, jj] = 0.0
+            W[kk, jj] = 0.0
+            P[kk, jj] = 0.0
+    # U and P: centres, then xi-faces on odd rows
+    for k in range(n):
+        kk = 2 * k + 1
+        for j in range(ny):
+            U[kk, 2 * j + 1] = u[k, j]
+            P[kk, 2 * j + 1] = p[k, j]
+        for j in range(ny - 1):
+            U[kk, 2 * j + 2] = 0.5 * (u[k, j] + u[k, j + 1])
+            P[kk, 2 * j + 2] = 0.5 * (p[k, j] + p[k, j + 1])
+        # V on odd rows
+        for j in range(ny - 1):
+            V[kk, 2 * j + 2] = v[k, j]
+        for j in range(ny):
+            V[kk, 2 * j + 1] = 0.5 * (V[kk, 2 * j] + V[kk, 2 * j + 2])
+    # even rows of U, V, P
+    for jj in range(nj):
+        for k in range(1, n):
+            kk = 2 * k
+            U[kk, jj] = 0.5 * (U[kk - 1, jj] + U[kk + 1, jj])
+            V[kk, jj] = 0.5 * (V[kk - 1, jj] + V[kk + 1, jj])
+            P[kk, jj] = 0.5 * (P[kk - 1, jj] + P[kk + 1, jj])
+        U[nk - 1, jj] = U[nk - 2, jj]
+        V[nk - 1, jj] = V[nk - 2, jj]
+        P[0, jj] = 2.0 * P[1, jj] - P[2, jj]
+        P[nk - 1, jj] = 0.0
+    # W: sigma-faces, surface (kinematic), odd rows, then even columns
+    for j in range(ny):
+        jj = 2 * j + 1
+        for k in range(n - 1):
+            W[2 * k + 2, jj] = w[k, j]
+        W[nk - 1, jj] = eps * SY[jj] * V[nk - 1, jj]
+        for k in range(n):
+            kk = 2 * k + 1
+            W[kk, jj] = 0.5 * (W[kk - 1, jj] + W[kk + 1, jj])
+    for kk in range(nk):
+        for j in range(ny - 1):
+            jj = 2 * j + 2
+            W[kk, jj] = 0.5 * (W[kk, jj - 1] + W[kk, jj + 1])
+
+
+@njit(cache=True)
+def _zy(kk, jj, n, by_f, SY):
+    """Slope z_y of the sigma line through lattice point (kk, jj)."""
+    sg = kk / (2.0 * n)
+    return (1.0 - sg) * by_f[jj] + sg * SY[jj]
+
+
+@njit(cache=True)
+def _d_sigma(F, kk, jj, nk, dsig):
+    if kk == 0:
+        return (F[1, jj] - F[0, jj]) / (0.5 * dsig)
+    if kk == nk - 1:
+        return (F[nk - 1, jj] - F[nk - 2, jj]) / (0.5 * dsig)
+    return (F[kk + 1, jj] - F[kk - 1, jj]) / dsig
+
+
+@njit(cache=True)
+def lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3, i_char,
+                   delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT):
+    """Fill the lattice fields, gradients G, strain rates D, stress SIG and inertial number."""
+    n, ny = u.shape
+    nk = 2 * n + 1
+    nj = 2 * ny + 1
+    L = yr - yl
+    dxi = 1.0 / ny
+    dsig = 1.0 / n
+    _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY)
+    for kk in range(nk):
+        sg = kk / (2.0 * n)
+        for jj in range(1, nj - 1):
+            h = H[jj]
+            zy = (1.0 - sg) * by_f[jj] + sg * SY[jj]
+            us = _d_sigma(U, kk, jj, nk, dsig)
+            vs = _d_sigma(V, kk, jj, nk, dsig)
+            ws = _d_sigma(W, kk, jj, nk, dsig)
+            ux = (U[kk, jj + 1] - U[kk, jj - 1]) / dxi
+            vx = (V[kk, jj + 1] - V[kk, jj - 1]) / dxi
+            wx = (W[kk, jj + 1] - W[kk, jj - 1]) / dxi
+            G[UZ, kk, jj] = us / h
+            G[VZ, kk, jj] = vs / h
+            G[WZ, kk, jj] = ws / h
+            G[UY, kk, jj] = ux / L - zy / h * us
+            G[VY, kk, jj] = vx / L - zy / h * vs
+            G[WY, kk, jj] = wx / L - zy / h * ws
+            D[XX, kk, jj] = 0.0
+            D[YY, kk, jj] = eps * G[VY, kk, jj]
+            D[ZZ, kk, jj] = G[WZ, kk, jj]
+            D[XY, kk, jj] = 0.5 * eps * G[UY, kk, jj]
+            D[XZ, kk, jj] = 0.5 * G[UZ, kk, jj]
+            D[YZ, kk, jj] = 0.5 * (G[VZ, kk, jj] + eps * G[WY, kk, jj])
+    adv = np.zeros(6)
+    out = np.zeros(6)
+    for kk in range(nk - 1):
+        sg = kk / (2.0 * n)
+        for jj in range(1, nj - 1):
+            if has_n1:
+                h = H[jj]
+                zy = (1.0 - sg) * by_f[jj] + sg * SY[jj]
+                for c in range(6):
+                    if kk == 0:
+                        ds = (D[c, 1, jj] - D[c, 0, jj]) / (0.5 * dsig)
+                    else:
+                        ds = (D[c, kk + 1, jj] - D[c, kk - 1, jj]) / dsig
+                    if jj == 1:
+                        dx = (D[c, kk, 2] - D[c, kk, 1]) / (0.5 * dxi)
+                    elif jj == nj - 2:
+                        dx = (D[c, kk, nj - 2] - D[c, kk, nj - 3]) / (0.5 * dxi)
+                    else:
+                        dx = (D[c, kk, jj + 1] - D[c, kk, jj - 1]) / dxi
+                    dz = ds / h
+                    dy = dx / L - zy / h * ds
+                    adv[c] = eps * V[kk, jj] * dy + W[kk, jj] * dz
+            INERT[kk, jj] = stress(G[UY, kk, jj], G[UZ, kk, jj], G[VY, kk, jj], G[VZ, kk, jj],
+                                   G[WY, kk, jj], G[WZ, kk, jj], eps, adv, P[kk, jj],
+                                   c1, p1, c2, p2, c3, p3, i_char, delta, out)
+            for c in range(6):
+                SIG[c, kk, jj] = out[c]
+
+
+@njit(cache=True)
+def residual(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, p2, c3, p3,
+             i_char, delta, has_n1, control, area, rx, ry, rz, rc, edges):
+    """Fill rx (n, ny), ry (n, ny-1), rz (n, ny), rc (n, ny) and edges (2); return the
+    constraint (flux - 1 for control 0, area - target for control 1).
+
+    ``b_f``, ``by_f`` are b and b_y at the lattice columns y_J = y_l + L J/(2 ny). rc[0, 0] is
+    the continuity residual itself; the caller substitutes the constraint.
+    """
+    n, ny = u.shape
+    nk = 2 * n + 1
+    nj = 2 * ny + 1
+    L = yr - yl
+    dxi = 1.0 / ny
+    dsig = 1.0 / n
+    U = np.empty((nk, nj))
+    V = np.empty((nk, nj))
+    W = np.empty((nk, nj))
+    P = np.empty((nk, nj))
+    S = np.empty(nj)
+    H = np.empty(nj)
+    SY = np.empty(nj)
+    G = np.zeros((6, nk, nj))
+    D = np.zeros((6, nk, nj))
+    SIG = np.zeros((6, nk, nj))
+    INERT = np.zeros((nk, nj))
+    lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3, i_char,
+                   delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT)
+    # primed normal stresses at the centres: sigma + P_h, P_h = (1 - sigma) h
+    SYYP = np.zeros((nk, nj))
+    SZZP = np.zeros((nk, nj))
+    for k in range(n):
+        kk = 2 * k + 1
+        ph_f = 1.0 - kk / (2.0 * n)
+        for j in range(ny):
+            jj = 2 * j + 1
+            SYYP[kk, jj] = SIG[YY, kk, jj] + ph_f * H[jj]
+            SZZP[kk, jj] = SIG[ZZ, kk, jj] + ph_f * H[jj]
+
+    # x-momentum at the centres
+    for k in range(n):
+        kk = 2 * k + 1
+        for j in range(ny):
+            jj = 2 * j + 1
+            fe = 0.0
+            fw = 0.0
+            if jj + 1 < nj - 1:
+                fe = H[jj + 1] * eps * SIG[XY, kk, jj + 1]
+            if jj - 1 > 0:
+                fw = H[jj - 1] * eps * SIG[XY, kk, jj - 1]
+            fn = 0.0
+            if kk + 1 < nk - 1:
+                fn = L * (SIG[XZ, kk + 1, jj] - eps * _zy(kk + 1, jj, n, by_f, SY) * SIG[XY, kk + 1, jj])
+            fs = L * (SIG[XZ, kk - 1, jj] - eps * _zy(kk - 1, jj, n, by_f, SY) * SIG[XY, kk - 1, jj])
+            r = ((fe - fw) / dxi + (fn - fs) / dsig) / (L * H[jj]) + tan_theta
+            if fr2 != 0.0:
+                r -= fr2 * (eps * V[kk, jj] * G[UY, kk, jj] + W[kk, jj] * G[UZ, kk, jj])
+            rx[k, j] = r
+    # y-momentum at the interior xi-faces
+    for k in range(n):
+        kk = 2 * k + 1
+        for j in range(ny - 1):
+            jj = 2 * j + 2
+            ge = H[jj + 1] * eps * SYYP[kk, jj + 1]
+            gw = H[jj - 1] * eps * SYYP[kk, jj - 1]
+            gn = 0.0
+            if kk + 1 < nk - 1:
+                syyc = 0.25 * (SYYP[kk, jj - 1] + SYYP[kk, jj + 1] + SYYP[kk + 2, jj - 1]
+                               + SYYP[kk + 2, jj + 1])
+                gn = L * (SIG[YZ, kk + 1, jj] - eps * _zy(kk + 1, jj, n, by_f, SY) * syyc)
+            if kk - 1 == 0:
+                c1m = 0.5 * (SYYP[1, jj - 1] + SYYP[1, jj + 1])
+                c3m = 0.5 * (SYYP[3, jj - 1] + SYYP[3, jj + 1])
+                syyc = 1.5 * c1m - 0.5 * c3m
+            else:
+                syyc = 0.25 * (SYYP[kk, jj - 1] + SYYP[kk, jj + 1] + SYYP[kk - 2, jj - 1]
+                               + SYYP[kk - 2, jj + 1])
+            gs = L * (SIG[YZ, kk - 1, jj] - eps * _zy(kk - 1, jj, n, by_f, SY) * syyc)
+            r = ((ge - gw) / dxi + (gn - gs) / dsig) / (L * H[jj]) - eps * SY[jj]
+            if fr2 != 0.0:
+                r -= fr2 * (eps * V[kk, jj] * G[VY, kk, jj] + W[kk, jj] * G[VZ, kk, jj])
+            ry[k, j] = r
+    # z-momentum at the interior sigma-faces, and the top half cell
+    for j in range(ny):
+        jj = 2 * j + 1
+        for k in range(n):
+            if k < n - 1:
+                kk = 2 * k + 2
+                half = False
+            else:
+                kk = 2 * n - 1
+                half = True
+            he = 0.0
+            hw = 0.0
+            if jj + 1 < nj - 1:
+                he = H[jj + 1] * eps * SIG[YZ, kk, jj + 1]
+            if jj - 1 > 0:
+                hw = H[jj - 1] * eps * SIG[YZ, kk, jj - 1]
+            if half:
+                hs = L * (SZZP[kk, jj] - eps * _zy(kk, jj, n, by_f, SY) * SIG[YZ, kk, jj])
+                r = ((he - hw) / dxi - hs / (0.5 * dsig)) / (L * H[jj])
+            else:
+                hn = L * (SZZP[kk + 1, jj] - eps * _zy(kk + 1, jj, n, by_f, SY) * SIG[YZ, kk + 1, jj])
+                hs = L * (SZZP[kk - 1, jj] - eps * _zy(kk - 1, jj, n, by_f, SY) * SIG[YZ, kk - 1, jj])
+                r = ((he - hw) / dxi + (hn - hs) / dsig) / (L * H[jj])
+            if fr2 != 0.0:
+                r -= fr2 * (eps * V[kk, jj] * G[WY, kk, jj] + W[kk, jj] * G[WZ, kk, jj])
+            rz[k, j] = r
+    # continuity at the centres
+    for k in range(n):
+        kk = 2 * k + 1
+        for j in range(ny):
+            jj = 2 * j + 1
+            ee = eps * H[jj + 1] * V[kk, jj + 1]
+            ew = eps * H[jj - 1] * V[kk, jj - 1]
+            en = L * (W[kk + 1, jj] - eps * _zy(kk + 1, jj, n, by_f, SY) * V[kk + 1, jj])
+            es = L * (W[kk - 1, jj] - eps * _zy(kk - 1, jj, n, by_f, SY) * V[kk - 1, jj])
+            rc[k, j] = (ee - ew) / dxi + (en - es) / dsig
+    edges[0] = 0.5 * (3.0 * s[0] - s[1]) - b_f[0]
+    edges[1] = 0.5 * (3.0 * s[ny - 1] - s[ny - 2]) - b_f[nj - 1]
+    if control == 0:
+        q = 0.0
+        for k in range(n):
+            for j in range(ny):
+                q += H[2 * j + 1] * u[k, j]
+        return L * dxi * dsig * q - 1.0
+    a = 0.0
+    for j in range(ny):
+        a += H[2 * j + 1]
+    return L * dxi * a - area
