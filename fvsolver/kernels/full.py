@@ -73,8 +73,9 @@ def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY):
             U[kk, jj] = 0.5 * (U[kk - 1, jj] + U[kk + 1, jj])
             V[kk, jj] = 0.5 * (V[kk - 1, jj] + V[kk + 1, jj])
             P[kk, jj] = 0.5 * (P[kk - 1, jj] + P[kk + 1, jj])
-        U[nk - 1, jj] = U[nk - 2, jj]
-        V[nk - 1, jj] = V[nk - 2, jj]
+        # surface: linear extrapolation from the two top rows of centres
+        U[nk - 1, jj] = 1.5 * U[nk - 2, jj] - 0.5 * U[nk - 4, jj]
+        V[nk - 1, jj] = 1.5 * V[nk - 2, jj] - 0.5 * V[nk - 4, jj]
         P[0, jj] = 2.0 * P[1, jj] - P[2, jj]
         P[nk - 1, jj] = 0.0
     # W: sigma-faces, surface (kinematic), odd rows, then even columns
