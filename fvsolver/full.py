@@ -52,6 +52,11 @@ class FullProblem:
     delta: float = 1e-6
     control: str = "flux"
     area: float | None = None
+    #: flux of the constraint (3.32): 1 in the paper's scaling
+    flux_target: float = 1.0
+    #: optional source terms {"x", "y", "z"} added to the momentum residuals (manufactured
+    #: solutions); arrays shaped like the residual blocks
+    sources: dict | None = None
     sizes: dict = field(init=False)
 
     def __post_init__(self):
@@ -119,13 +124,17 @@ class FullProblem:
             f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f,
             self.epsilon, self.tan_theta, self.fr2, *self.laws, self.I_char, self.delta,
             self.has_n1, control, area, rx, ry, rz, rc, edges)
+        if control == 0:
+            constraint += 1.0 - self.flux_target
+        if self.sources is not None:
+            rx += self.sources["x"]
+            ry += self.sources["y"]
+            rz += self.sources["z"]
         return {"x": rx, "y": ry, "z": rz, "c": rc, "constraint": constraint, "edges": edges}
 
     def residual(self, x: np.ndarray) -> np.ndarray:
-        """The residual vector, laid out like x: (R_x, R_y, R_z, R_c, surface, edges).
-
-        The 'surface' rows are the top half-cell z-momentum rows... no: see row_blocks.
-        """
+        """The residual vector (R_x, R_y, R_z, R_c, contact lines), rows as row_slices();
+        R_c[0, 0] holds the constraint (flux or area)."""
         r = self.blocks(x)
         rc = r["c"].copy()
         rc[0, 0] = r["constraint"]
@@ -414,33 +423,38 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
     dtau = dtau0
     history = []
     it = 0
+    merit = float(np.sqrt(np.mean(r**2)))
     while norm > tol and it < max_iter:
         it += 1
         jac = prob.jacobian(x, r)
-        a = (sp.diags(mass / dtau) - jac).tocsc()
-        try:
-            dx = spla.splu(a).solve(r)
-        except RuntimeError as exc:  # singular factor
-            raise SolverError(f"pseudo-time step {it}: singular linear system ({exc})") from exc
-        # backtracking: accept the step when the residual does not blow up
-        lam = 1.0
-        while True:
-            xn = x + lam * dx
-            ok = _admissible(prob, xn)
-            rn = prob.residual(xn) if ok else None
-            if ok and np.all(np.isfinite(rn)):
-                nn = float(np.max(np.abs(rn)))
-                if nn < 2.0 * norm or lam < 1e-3:
-                    break
-            lam *= 0.5
-            if lam < 1e-4:
-                worst = _worst(prob, x)
-                raise SolverError(f"pseudo-time step {it}: no admissible step (dtau = {dtau:.3g})"
-                                  f"; worst residual {worst[0]} = {worst[1]:.3e}")
-        if lam < 1.0:
-            dtau = max(dtau * 0.5, 1e-8)
+        # an implicit step; rejected (and dtau cut) unless the RMS residual decreases
+        rejected = False
+        for _ in range(16):
+            try:
+                dx = spla.splu((sp.diags(mass / dtau) - jac).tocsc()).solve(r)
+            except RuntimeError:  # singular at this dtau: a shorter step is better posed
+                dx = None
+            xn = x + dx if dx is not None else None
+            if xn is not None and _admissible(prob, xn):
+                rn = prob.residual(xn)
+                if np.all(np.isfinite(rn)):
+                    mn = float(np.sqrt(np.mean(rn**2)))
+                    if mn < merit:
+                        break
+            dtau = min(dtau, 1e3) / 4.0
+            rejected = True
         else:
-            dtau = min(dtau * max(norm / max(nn, 1e-300), 0.5), dtau_max)
+            worst = _worst(prob, x)
+            raise SolverError(
+                f"pseudo-time step {it}: no step reduces the residual (dtau down to "
+                f"{dtau:.3g}); worst residual {worst[0]} = {worst[1]:.3e}",
+                solution=FullSolution(prob, x, it, norm, prob.residual_norms(x), history,
+                                      time.perf_counter() - t0))
+        nn = float(np.max(np.abs(rn)))
+        # switched evolution relaxation, growing at least twofold after a clean step
+        if not rejected:
+            dtau = min(dtau * max(merit / mn, 2.0), dtau_max)
+        merit = mn
         x, r, norm = xn, rn, nn
         if on_good_state is not None:
             on_good_state(x, it)

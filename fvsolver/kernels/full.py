@@ -10,8 +10,6 @@ xi-faces (odd, even), sigma-faces (even, odd), corners (even, even).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
@@ -224,8 +222,10 @@ def residual(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, 
                 fw = H[jj - 1] * eps * SIG[XY, kk, jj - 1]
             fn = 0.0
             if kk + 1 < nk - 1:
-                fn = L * (SIG[XZ, kk + 1, jj] - eps * _zy(kk + 1, jj, n, by_f, SY) * SIG[XY, kk + 1, jj])
-            fs = L * (SIG[XZ, kk - 1, jj] - eps * _zy(kk - 1, jj, n, by_f, SY) * SIG[XY, kk - 1, jj])
+                zy = _zy(kk + 1, jj, n, by_f, SY)
+                fn = L * (SIG[XZ, kk + 1, jj] - eps * zy * SIG[XY, kk + 1, jj])
+            zy = _zy(kk - 1, jj, n, by_f, SY)
+            fs = L * (SIG[XZ, kk - 1, jj] - eps * zy * SIG[XY, kk - 1, jj])
             r = ((fe - fw) / dxi + (fn - fs) / dsig) / (L * H[jj]) + tan_theta
             if fr2 != 0.0:
                 r -= fr2 * (eps * V[kk, jj] * G[UY, kk, jj] + W[kk, jj] * G[UZ, kk, jj])
@@ -274,8 +274,10 @@ def residual(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, 
                 hs = L * (SZZP[kk, jj] - eps * _zy(kk, jj, n, by_f, SY) * SIG[YZ, kk, jj])
                 r = ((he - hw) / dxi - hs / (0.5 * dsig)) / (L * H[jj])
             else:
-                hn = L * (SZZP[kk + 1, jj] - eps * _zy(kk + 1, jj, n, by_f, SY) * SIG[YZ, kk + 1, jj])
-                hs = L * (SZZP[kk - 1, jj] - eps * _zy(kk - 1, jj, n, by_f, SY) * SIG[YZ, kk - 1, jj])
+                zy = _zy(kk + 1, jj, n, by_f, SY)
+                hn = L * (SZZP[kk + 1, jj] - eps * zy * SIG[YZ, kk + 1, jj])
+                zy = _zy(kk - 1, jj, n, by_f, SY)
+                hs = L * (SZZP[kk - 1, jj] - eps * zy * SIG[YZ, kk - 1, jj])
                 r = ((he - hw) / dxi + (hn - hs) / dsig) / (L * H[jj])
             if fr2 != 0.0:
                 r -= fr2 * (eps * V[kk, jj] * G[WY, kk, jj] + W[kk, jj] * G[WZ, kk, jj])

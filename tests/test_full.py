@@ -1,0 +1,247 @@
+"""The full solver (docs/numerics.md section 12): kernel against the NumPy reference,
+Jacobian, well-balanced state, manufactured solution, pseudo-time independence, conservation,
+flat-bed and asymptotic limits, symmetry."""
+
+import math
+
+import numpy as np
+import pytest
+
+from fvsolver.asymptotic import solve_asymptotic
+from fvsolver.channel import Parabola, Polynomial
+from fvsolver.column import solve_column
+from fvsolver.full import FullProblem, initial_state, pseudo_time, solve_full
+from fvsolver.full_reference import reference_residual
+from fvsolver.rheology import make_rheology
+
+from .conftest import GLASS_BEADS
+
+THETA = math.radians(29.0)
+ASYMMETRIC = [0.0, 0.3, 4.0, 1.0]
+
+
+def _rheology(n1=0.1, n2=-0.1):
+    return make_rheology({"mu1": GLASS_BEADS, "N1": n1, "N2": n2})
+
+
+def _perturbed(prob, asym, rng, size=0.01):
+    x = initial_state(prob, asym)
+    return x * (1 + size * rng.standard_normal(x.size))
+
+
+SCENES = {
+    "reference": (Parabola(), 0.1, -0.1, 0.0, 0.09),
+    "I-dependent, Fr > 0, asymmetric": (
+        Polynomial(ASYMMETRIC), {"law": "linear", "a": 0.08, "b": 0.02},
+        {"law": "linear", "a": -0.05, "b": -0.02}, 2.0, 0.1),
+    "N1 = N2 = 0": (Parabola(), 0.0, 0.0, 0.5, 0.2),
+}
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_kernel_residual_equals_numpy_reference(name, rng):
+    channel, n1, n2, fr, eps = SCENES[name]
+    rh = _rheology(n1, n2)
+    ich = rh.characteristic_inertial_number(THETA)
+    asym = solve_asymptotic(channel, rh, THETA, eps, ich)
+    prob = FullProblem(channel, rh, THETA, eps, fr, ich, 4, 6, delta=1e-3)
+    x = _perturbed(prob, asym, rng)
+    got = prob.blocks(x)
+    f = prob.unpack(x)
+    ref = reference_residual(f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"],
+                             channel=channel, rheology=rh, theta=THETA, eps=eps, froude=fr,
+                             i_char=ich, delta=1e-3)
+    for key in ("x", "y", "z", "c", "edges"):
+        scale = max(1.0, np.max(np.abs(ref[key])))
+        np.testing.assert_allclose(got[key], ref[key], rtol=0, atol=1e-12 * scale, err_msg=key)
+    assert got["constraint"] == pytest.approx(ref["constraint"], abs=1e-13)
+    assert np.max(np.abs(ref["x"])) > 1e-3  # a perturbed state: the residual is not trivial
+
+
+def test_coloured_jacobian_equals_dense_finite_differences(rng):
+    channel, n1, n2, fr, eps = SCENES["I-dependent, Fr > 0, asymmetric"]
+    rh = _rheology(n1, n2)
+    ich = rh.characteristic_inertial_number(THETA)
+    asym = solve_asymptotic(channel, rh, THETA, eps, ich)
+    prob = FullProblem(channel, rh, THETA, eps, fr, ich, 6, 9)
+    x = _perturbed(prob, asym, rng)
+    r0 = prob.residual(x)
+    jac = prob.jacobian(x, r0).toarray()
+    scale = prob._scales(x)
+    dense = np.empty_like(jac)
+    for i in range(prob.size):
+        xp = x.copy()
+        xp[i] += 1e-7 * scale[i]
+        dense[:, i] = (prob.residual(xp) - r0) / (1e-7 * scale[i])
+    # the constraint row is exact in the coloured Jacobian: compare it separately
+    crow = prob.row_slices()["c"].start
+    others = np.arange(prob.size) != crow
+    np.testing.assert_allclose(jac[others], dense[others], rtol=0,
+                               atol=1e-9 * np.max(np.abs(dense)))
+    np.testing.assert_allclose(jac[crow], dense[crow], rtol=0, atol=1e-6)
+
+
+def test_well_balanced_rectilinear_state_on_an_asymmetric_base(rng):
+    """Design fact 1: N2 = 0, I-dependent N1, Fr > 0, asymmetric base -> v = w = 0, s flat."""
+    rh = _rheology({"law": "linear", "a": 0.08, "b": 0.02}, 0.0)
+    ich = rh.characteristic_inertial_number(THETA)
+    channel = Polynomial(ASYMMETRIC)
+    eps = 0.1
+    asym = solve_asymptotic(channel, rh, THETA, eps, ich)
+    prob = FullProblem(channel, rh, THETA, eps, 1.5, ich, 8, 16)
+    x0 = initial_state(prob, asym)
+    f = prob.unpack(x0)  # start away from the answer: secondary flow and a tilted surface
+    f["v"][:] = 0.1 * eps * rng.standard_normal(f["v"].shape)
+    f["w"][:] = 0.1 * eps**2 * rng.standard_normal(f["w"].shape)
+    f["s"][:] += 0.02 * np.linspace(-1, 1, prob.ny)
+    sol = pseudo_time(prob, x0, tol=1e-12, max_iter=60)
+    st = sol.state
+    umax = st["u"].max()
+    assert np.abs(st["v"]).max() < 1e-9 * umax
+    assert np.abs(st["w"]).max() < 1e-9 * umax
+    assert np.ptp(st["s"]) < 1e-12
+    level = st["s"].mean()
+    assert channel.b(st["yl"]) == pytest.approx(level, abs=1e-12)
+    assert channel.b(st["yr"]) == pytest.approx(level, abs=1e-12)
+    assert prob.flux(sol.x) == pytest.approx(1.0, abs=1e-12)
+    # and the perturbation was real: the first residual was large
+    assert max(prob.residual_norms(x0).values()) > 1e-3
+
+
+def test_nonzero_n2_drives_a_secondary_flow_and_a_raised_centre():
+    """The same scene with N2 < 0: vortices (v, w != 0) and a surface raised at the centre."""
+    sol = solve_full(Parabola(), _rheology(), THETA, 0.05, ny=24, nsigma=8, tol=1e-10)
+    st = sol.state
+    assert np.abs(st["v"]).max() > 1e-2 * 0.05 * st["u"].max()
+    s = st["s"]
+    assert s[len(s) // 2] > s[0] and s[len(s) // 2] > s[-1]
+    _, f = sol.fields()
+    w_centre = f["w"][:, len(s) // 2 - 1: len(s) // 2 + 1].mean()
+    assert w_centre < 0  # N2 < 0: the vortices go down at the centre (design fact 3)
+
+
+def _mms_solve(m, n, ny):
+    from .mms_full import DELTA, EPS, FROUDE
+    from .mms_full import THETA as MTHETA
+
+    ex = m.exact_state(n, ny)
+    prob = FullProblem(m.channel, m.rheology, MTHETA, EPS, FROUDE, 1.0, n, ny, DELTA,
+                       flux_target=m.flux(), sources=m.sources(n, ny))
+    x0 = prob.pack(ex["u"], 0 * ex["v"], 0 * ex["w"], ex["p"], ex["s"], ex["yl"], ex["yr"])
+    sol = pseudo_time(prob, x0, tol=1e-11, max_iter=40)
+    st = sol.state
+    err = {k: float(np.max(np.abs(st[k] - ex[k]))) for k in ("u", "v", "w", "p", "s")}
+    err["contact lines"] = max(abs(st["yl"] - ex["yl"]), abs(st["yr"] - ex["yr"]))
+    return err
+
+
+def test_manufactured_solution_converges_at_second_order():
+    """Full steady residual with sources (sympy): max-norm order >= 1.8 on three grids."""
+    from .mms_full import Manufactured
+
+    m = Manufactured()
+    errs = [_mms_solve(m, n, ny) for ny, n in ((16, 8), (32, 16), (64, 32))]
+    for key in errs[0]:
+        orders = [math.log2(errs[i][key] / errs[i + 1][key]) for i in range(2)]
+        assert min(orders) >= 1.8, (key, orders, [e[key] for e in errs])
+
+
+def test_converged_state_does_not_depend_on_the_pseudo_time_step():
+    rh = _rheology()
+    a = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11, dtau0=0.05)
+    b = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11, dtau0=50.0)
+    assert a.iterations != b.iterations  # different paths in pseudo-time ...
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)  # ... to the same fixed point
+
+
+def test_conservation_cross_stream_flux_and_constraints():
+    rh = _rheology()
+    sol = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11)
+    prob = sol.problem
+    st = sol.state
+    q = prob.cross_stream_flux(sol.x)
+    assert np.abs(q).max() < 1e-12 * st["u"].max()  # int v dz = 0 at every face
+    assert prob.flux(sol.x) == pytest.approx(1.0, abs=1e-12)
+    assert np.abs(st["v"]).max() > 1e-4  # ... while v itself is not zero
+    # area control with the area of that solution returns the same state
+    area = prob.area_of(sol.x)
+    sol_a = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11,
+                       control="area", area=area)
+    assert sol_a.problem.area_of(sol_a.x) == pytest.approx(area, abs=1e-12)
+    np.testing.assert_allclose(sol_a.x, sol.x, rtol=0, atol=1e-8)
+
+
+def test_symmetric_channel_gives_a_mirror_symmetric_solution():
+    sol = solve_full(Parabola(), _rheology(), THETA, 0.09, ny=16, nsigma=8, tol=1e-11)
+    st = sol.state
+    assert st["yl"] == pytest.approx(-st["yr"], abs=1e-12)
+    np.testing.assert_allclose(st["u"], st["u"][:, ::-1], atol=1e-10)
+    np.testing.assert_allclose(st["p"], st["p"][:, ::-1], atol=1e-10)
+    np.testing.assert_allclose(st["s"], st["s"][::-1], atol=1e-11)
+    np.testing.assert_allclose(st["v"], -st["v"][:, ::-1], atol=1e-11)
+    np.testing.assert_allclose(st["w"], st["w"][:, ::-1], atol=1e-11)
+
+
+def test_asymmetric_channel_and_its_reflection():
+    coeffs = ASYMMETRIC
+    mirrored = [c * (-1) ** k for k, c in enumerate(coeffs)]
+    rh = _rheology()
+    a = solve_full(Polynomial(coeffs), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11).state
+    b = solve_full(Polynomial(mirrored), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11).state
+    assert a["yl"] == pytest.approx(-b["yr"], abs=1e-10)
+    np.testing.assert_allclose(a["u"], b["u"][:, ::-1], atol=1e-9)
+    np.testing.assert_allclose(a["s"], b["s"][::-1], atol=1e-10)
+    np.testing.assert_allclose(a["v"], -b["v"][:, ::-1], atol=1e-10)
+    assert abs(a["yl"] + a["yr"]) > 1e-3  # and the channel really is asymmetric
+
+
+def test_flat_bed_limit_every_column_is_the_bagnold_column():
+    """eps -> 0: each column is the 1-D column solution scaled by its depth (u ~ h^(3/2))."""
+    rh = _rheology()
+    n = 12
+    eps = 1e-3
+    sol = solve_full(Parabola(), rh, THETA, eps, ny=16, nsigma=n, tol=1e-11)
+    st = sol.state
+    ich = rh.characteristic_inertial_number(THETA)
+    col = solve_column(rh, THETA, ich, n, delta=1e-6, tol=1e-12)
+    g, _ = sol.fields()
+    h = g.s - g.b
+    scaled = st["u"] / h[None, :] ** 1.5
+    centre = slice(4, 12)  # away from the contact lines, where eps b_y stays small
+    np.testing.assert_allclose(scaled[:, centre], np.repeat(col.u[:, None], 8, axis=1),
+                               rtol=2e-3)
+
+
+def _asymptotic_errors(eps, ny=48, n=16):
+    sol = solve_full(Parabola(), _rheology(), THETA, eps, ny=ny, nsigma=n, tol=1e-10)
+    g, f = sol.fields()
+    a = sol.asymptotic
+    xi = (np.arange(ny) + 0.5) / ny
+    ga = a.grid_at(a.y_left + a.width * xi, g.sigma)
+    _, fa = a.fields_at(ga)
+
+    def rel(x, y):
+        return float(np.sqrt(np.mean((x - y) ** 2) / np.mean(y**2)))
+
+    r_full = np.polyfit(g.b, g.s, 1)[0]
+    return {"r": abs(r_full - a.r) / abs(a.r), "u": rel(f["u"], fa["u"]),
+            "v": rel(f["v"], fa["v"]), "w": rel(f["w"], fa["w"])}
+
+
+def test_asymptotic_limit_small_eps():
+    """eps = 0.01 -> 0.02: every error against section 4 grows at least like eps."""
+    e1, e2 = _asymptotic_errors(0.01, ny=32, n=12), _asymptotic_errors(0.02, ny=32, n=12)
+    for key in e1:
+        assert math.log2(e2[key] / e1[key]) >= 1.0, (key, e1[key], e2[key])
+    assert e1["u"] < 0.01 and e1["v"] < 0.07 and e1["w"] < 0.08 and e1["r"] < 0.03
+
+
+@pytest.mark.slow
+def test_asymptotic_limit_over_the_paper_range():
+    """eps = 0.02 ... 0.16 on a 48 x 16 grid: errors fall with eps, slope >= 1 below 0.08."""
+    eps = [0.02, 0.04, 0.08, 0.16]
+    errs = [_asymptotic_errors(e) for e in eps]
+    for key in errs[0]:
+        vals = [e[key] for e in errs]
+        assert all(b > a for a, b in zip(vals, vals[1:])), (key, vals)
+        assert math.log2(vals[2] / vals[0]) / 2 >= 1.0, (key, vals)
