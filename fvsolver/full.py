@@ -33,8 +33,12 @@ from .rheology import Rheology
 
 #: names of the residual blocks, in the order of the residual vector
 BLOCKS = ("x-momentum", "y-momentum", "z-momentum", "continuity", "surface", "contact lines")
-#: reach (in cells, each way) of every unknown into the residual: fixes the colouring
-REACH = 3
+#: offsets (k_row - k_col, j_row - j_col) through which each unknown reaches the residual
+#: rows (min, max in k; min, max in j), measured from a dense finite-difference Jacobian
+#: on a 10 x 14 grid with every term on (N1, N2, Fr != 0, asymmetric base); they fix the
+#: colouring, and tests/test_full.py holds the coloured Jacobian to the dense one
+REACH = {"u": (-2, 2, -2, 2), "v": (-2, 2, -2, 3), "w": (-2, 2, -2, 2), "p": (-1, 1, -1, 1),
+         "s": (0, 0, -3, 3)}
 
 
 @dataclass
@@ -179,38 +183,41 @@ class FullProblem:
         return cols, rk, rj
 
     def pattern(self):
-        """Colour groups and, for each, (rows, columns) of the entries it determines."""
+        """Colour groups: (members, rows, owner columns) of the entries each one determines.
+
+        Two unknowns of one block share a colour when their (k, j) agree modulo the width of
+        the block's reach, so no residual row sees two of them; a row's owner is the member
+        whose offset to the row lies in the reach.
+        """
         if self._pattern is not None:
             return self._pattern
-        m = 2 * REACH + 1
         cols, rk, rj = self._positions()
-        nrow = self.size
         groups = []
-        for name in ("u", "v", "w", "p"):
+        for name in ("u", "v", "w", "p", "s"):
             a, _ = self.offsets[name]
-            ck, cj = cols[name]
-            index = {(int(k), int(j)): a + i for i, (k, j) in enumerate(zip(ck, cj))}
-            for c0 in range(m):
-                for c1 in range(m):
-                    members = a + np.nonzero((ck % m == c0) & (cj % m == c1))[0]
+            k0, k1, j0, j1 = REACH[name]
+            mk, mj = k1 - k0 + 1, j1 - j0 + 1
+            if name == "s":
+                nk_b, nj_b = 1, self.ny
+                ck, cj = np.zeros(self.ny, dtype=int), np.arange(self.ny)
+                rkk = np.zeros_like(rk)
+            else:
+                nk_b, nj_b = self.shapes[name]
+                ck, cj = cols[name]
+                rkk = rk
+            for c0 in range(mk):
+                for c1 in range(mj):
+                    members = a + np.nonzero((ck % mk == c0) & (cj % mj == c1))[0]
                     if members.size == 0:
                         continue
-                    # owner of each row: the member within REACH of it
-                    k0 = rk + (c0 - rk + REACH) % m - REACH
-                    j0 = rj + (c1 - rj + REACH) % m - REACH
-                    rows, owners = [], []
-                    for r in range(nrow):
-                        col = index.get((int(k0[r]), int(j0[r])))
-                        if col is not None:
-                            rows.append(r)
-                            owners.append(col)
-                    groups.append((members, np.array(rows), np.array(owners)))
-        a, _ = self.offsets["s"]
-        for c1 in range(m):
-            members = a + np.nonzero(np.arange(self.ny) % m == c1)[0]
-            j0 = rj + (c1 - rj + REACH) % m - REACH
-            ok = (j0 >= 0) & (j0 < self.ny)
-            groups.append((members, np.nonzero(ok)[0], a + j0[ok]))
+                    # owner: k_row - k0 - m_k + 1 <= k_own <= k_row - k0, k_own = c0 (mod m_k)
+                    base_k = rkk - k1
+                    own_k = base_k + (c0 - base_k) % mk
+                    base_j = rj - j1
+                    own_j = base_j + (c1 - base_j) % mj
+                    ok = (own_k >= 0) & (own_k < nk_b) & (own_j >= 0) & (own_j < nj_b)
+                    rows = np.nonzero(ok)[0]
+                    groups.append((members, rows, a + own_k[ok] * nj_b + own_j[ok]))
         self._pattern = groups
         return groups
 
@@ -255,7 +262,8 @@ class FullProblem:
         rows = np.concatenate([rows, np.full(nz.size, crow)])
         cols = np.concatenate([cols, nz])
         vals = np.concatenate([vals, g[nz]])
-        jac = sp.coo_matrix((vals, (rows, cols)), shape=(self.size, self.size))
+        nz = vals != 0.0  # rows within reach that the unknown does not touch
+        jac = sp.coo_matrix((vals[nz], (rows[nz], cols[nz])), shape=(self.size, self.size))
         return jac.tocsc()
 
     def constraint_gradient(self, x: np.ndarray) -> np.ndarray:
@@ -388,6 +396,7 @@ class FullSolution:
     history: list
     wall_time_s: float
     asymptotic: Asymptotic | None = None
+    counts: dict = field(default_factory=dict)
 
     @property
     def state(self) -> dict:
@@ -405,13 +414,77 @@ class FullSolution:
         return float(self.state["yr"])
 
 
+class _Linear:
+    """Linear solves for the implicit steps: a fresh Jacobian and its sparse LU (direct), or
+    GMRES on the exact (finite-difference) Jacobian action, preconditioned by the last LU
+    (Jacobian-free Newton-Krylov, Knoll & Keyes 2004). The LU is rebuilt only when GMRES
+    needs more than ``max_krylov`` iterations or a step is rejected."""
+
+    def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 30,
+                 rtol: float = 1e-4, accept: float = 0.1):
+        self.prob, self.mass = prob, mass
+        self.max_krylov, self.rtol, self.accept = max_krylov, rtol, accept
+        self.jac = self.lu = None
+        self.dtau = None
+        self.fresh = False
+        self.factorisations = self.jacobians = self.krylov_iterations = 0
+
+    def refresh(self, x, r, dtau):
+        self.jac = self.prob.jacobian(x, r)
+        self.jacobians += 1
+        self.fresh = True
+        self._factor(dtau)
+
+    def _factor(self, dtau):
+        a = (sp.diags(self.mass / dtau) - self.jac).tocsc()
+        self.lu = spla.splu(a)
+        self.dtau = dtau
+        self.factorisations += 1
+
+    def solve(self, x, r, dtau):
+        """The step dx of (M/dtau - dR/dx) dx = R; None when GMRES does not converge."""
+        if self.fresh:
+            if dtau != self.dtau:
+                self._factor(dtau)
+            return self.lu.solve(r)
+        prob, mass = self.prob, self.mass
+        xnorm = float(np.linalg.norm(x))
+
+        def matvec(v):
+            nv = float(np.linalg.norm(v))
+            if nv == 0.0:
+                return np.zeros_like(v)
+            h = 1e-7 * (1.0 + xnorm) / nv
+            return mass * v / dtau - (prob.residual(x + h * v) - r) / h
+
+        count = [0]
+
+        def counter(_):
+            count[0] += 1
+
+        op = spla.LinearOperator((prob.size, prob.size), matvec=matvec)
+        pre = spla.LinearOperator((prob.size, prob.size), matvec=self.lu.solve)
+        dx, info = spla.gmres(op, r, M=pre, rtol=self.rtol, atol=0.0,
+                              restart=self.max_krylov, maxiter=1, callback=counter,
+                              callback_type="pr_norm")
+        self.krylov_iterations += count[0]
+        if not np.all(np.isfinite(dx)):
+            return None
+        if info != 0:  # not converged: still a usable inexact Newton step if it got close
+            res = np.linalg.norm(op.matvec(dx) - r) / max(np.linalg.norm(r), 1e-300)
+            if not res <= self.accept:
+                return None
+        return dx
+
+
 def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 100,
                 dtau0: float = 1.0, dtau_max: float = 1e12, callback=None,
-                on_good_state=None) -> FullSolution:
+                on_good_state=None, krylov: bool = True) -> FullSolution:
     """Implicit pseudo-time steps with SER growth of dtau until max|R| <= tol.
 
     ``callback(StepReport)`` is called after every step; ``on_good_state(x, it)`` with every
-    accepted state (for checkpoints). Raises SolverError naming the worst residual block.
+    accepted state (for checkpoints). ``krylov = False`` makes every step a direct solve with
+    a fresh Jacobian. Raises SolverError naming the worst residual block.
     """
     t0 = time.perf_counter()
     x = x0.copy()
@@ -424,16 +497,22 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
     history = []
     it = 0
     merit = float(np.sqrt(np.mean(r**2)))
+    lin = _Linear(prob, mass)
     while norm > tol and it < max_iter:
         it += 1
-        jac = prob.jacobian(x, r)
-        # an implicit step; rejected (and dtau cut) unless the RMS residual decreases
+        if lin.lu is None or not krylov:
+            lin.refresh(x, r, dtau)
+        # an implicit step; rejected unless the RMS residual decreases: first with a fresh
+        # Jacobian, then with dtau cut
         rejected = False
-        for _ in range(16):
+        for _ in range(20):
             try:
-                dx = spla.splu((sp.diags(mass / dtau) - jac).tocsc()).solve(r)
+                dx = lin.solve(x, r, dtau)
             except RuntimeError:  # singular at this dtau: a shorter step is better posed
                 dx = None
+            if dx is None and not lin.fresh:  # GMRES did not converge: a fresh Jacobian
+                lin.refresh(x, r, dtau)
+                continue
             xn = x + dx if dx is not None else None
             if xn is not None and _admissible(prob, xn):
                 rn = prob.residual(xn)
@@ -441,6 +520,9 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
                     mn = float(np.sqrt(np.mean(rn**2)))
                     if mn < merit:
                         break
+            if not lin.fresh:
+                lin.refresh(x, r, dtau)
+                continue
             dtau = min(dtau, 1e3) / 4.0
             rejected = True
         else:
@@ -450,18 +532,22 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
                 f"{dtau:.3g}); worst residual {worst[0]} = {worst[1]:.3e}",
                 solution=FullSolution(prob, x, it, norm, prob.residual_norms(x), history,
                                       time.perf_counter() - t0))
+        lin.fresh = False
         nn = float(np.max(np.abs(rn)))
         # switched evolution relaxation, growing at least twofold after a clean step
         if not rejected:
             dtau = min(dtau * max(merit / mn, 2.0), dtau_max)
         merit = mn
         x, r, norm = xn, rn, nn
+        history.append((it, dtau, norm))
         if on_good_state is not None:
             on_good_state(x, it)
         if callback is not None:
             callback(StepReport(it, dtau, prob.residual_norms(x), time.perf_counter() - t0))
     norms = prob.residual_norms(x)
     sol = FullSolution(prob, x, it, norm, norms, history, time.perf_counter() - t0)
+    sol.counts = {"jacobians": lin.jacobians, "factorisations": lin.factorisations,
+                  "krylov_iterations": lin.krylov_iterations}
     if norm > tol:
         worst = _worst(prob, x)
         raise SolverError(f"no steady state after {it} pseudo-time steps: {worst[0]} residual "
@@ -484,12 +570,77 @@ def _worst(prob: FullProblem, x: np.ndarray) -> tuple[str, float]:
     return name, norms[name]
 
 
+def prolong(coarse: FullProblem, xc: np.ndarray, fine: FullProblem) -> np.ndarray:
+    """A coarse-grid state interpolated (bilinear in xi, sigma) onto a finer grid's unknowns.
+
+    Known boundary values (no slip at the base, zero velocity at the contact lines, zero
+    pressure at the surface) are added as points before interpolating; beyond them the
+    interpolation extrapolates linearly.
+    """
+    from scipy.interpolate import RegularGridInterpolator
+
+    f = coarse.unpack(xc)
+    nc, nyc = coarse.nsigma, coarse.ny
+    n, ny = fine.nsigma, fine.ny
+    sc = (np.arange(nc) + 0.5) / nc
+    xc_ = (np.arange(nyc) + 0.5) / nyc
+    sf = np.arange(1, nc) / nc
+    xf = np.arange(1, nyc) / nyc
+
+    def interp(values, sig, xi, targets, base=None, top=None, edges=None):
+        if base is not None:
+            sig = np.concatenate([[0.0], sig])
+            values = np.vstack([np.full(values.shape[1], base), values])
+        if top is not None:
+            sig = np.concatenate([sig, [1.0]])
+            values = np.vstack([values, np.full(values.shape[1], top)])
+        if edges is not None:
+            xi = np.concatenate([[0.0], xi, [1.0]])
+            values = np.hstack([np.full((values.shape[0], 1), edges), values,
+                                np.full((values.shape[0], 1), edges)])
+        it = RegularGridInterpolator((sig, xi), values, bounds_error=False, fill_value=None)
+        ts, tx = targets
+        pts = np.stack(np.meshgrid(ts, tx, indexing="ij"), axis=-1)
+        return it(pts)
+
+    tsc = (np.arange(n) + 0.5) / n
+    txc = (np.arange(ny) + 0.5) / ny
+    tsf = np.arange(1, n) / n
+    txf = np.arange(1, ny) / ny
+    u = interp(f["u"], sc, xc_, (tsc, txc), base=0.0, edges=0.0)
+    p = interp(f["p"], sc, xc_, (tsc, txc), top=0.0)
+    v = interp(f["v"], sc, xf, (tsc, txf), base=0.0, edges=0.0)
+    w = interp(f["w"], sf, xc_, (tsf, txc), base=0.0, edges=0.0)
+    s = np.interp(txc, xc_, f["s"])
+    # linear extrapolation of s beyond the outermost coarse centres
+    lo, hi = txc < xc_[0], txc > xc_[-1]
+    s[lo] = f["s"][0] + (txc[lo] - xc_[0]) * (f["s"][1] - f["s"][0]) / (xc_[1] - xc_[0])
+    s[hi] = f["s"][-1] + (txc[hi] - xc_[-1]) * (f["s"][-1] - f["s"][-2]) / (xc_[-1] - xc_[-2])
+    return fine.pack(u, v, w, p, s, f["yl"], f["yr"])
+
+
+def grid_sequence(ny: int, nsigma: int, min_ny: int = 16, min_nsigma: int = 4) -> list:
+    """Grids (ny, nsigma) from coarse to the requested one, halving while both stay above
+    the minimum sizes (and stay integers)."""
+    levels = [(ny, nsigma)]
+    while (levels[-1][0] % 2 == 0 and levels[-1][1] % 2 == 0
+           and levels[-1][0] // 2 >= min_ny and levels[-1][1] // 2 >= min_nsigma):
+        levels.append((levels[-1][0] // 2, levels[-1][1] // 2))
+    return levels[::-1]
+
+
 def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: float,
                froude: float = 0.0, ny: int = 32, nsigma: int = 16, I_char: float | None = None,
                delta: float = 1e-6, tol: float = 1e-8, max_iter: int = 100,
                control: str = "flux", area: float | None = None, x0: np.ndarray | None = None,
-               dtau0: float = 1.0, callback=None, on_good_state=None) -> FullSolution:
-    """Steady full solution, started from the asymptotic one (or from ``x0``)."""
+               dtau0: float = 1.0, callback=None, on_good_state=None, sequence: bool = True,
+               krylov: bool = True) -> FullSolution:
+    """Steady full solution, started from the asymptotic one (or from ``x0``).
+
+    With ``sequence`` (and no ``x0``), coarser grids (halving ny and nsigma, down to 16 x 4)
+    are solved first and each solution, interpolated, starts the next grid.
+    """
+    t0 = time.perf_counter()
     if not channel.bounded:
         raise InputError("the two-dimensional full solver needs a bounded channel (contact "
                          "lines); the flat bed is solved by the column solver",
@@ -497,11 +648,27 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     if I_char is None:
         I_char = rheology.characteristic_inertial_number(theta)
     asym = solve_asymptotic(channel, rheology, theta, epsilon, I_char)
-    prob = FullProblem(channel, rheology, theta, epsilon, froude, I_char, nsigma, ny, delta,
-                       control, area)
+
+    def problem(nyy, nn):
+        return FullProblem(channel, rheology, theta, epsilon, froude, I_char, nn, nyy, delta,
+                           control, area)
+
+    prob = problem(ny, nsigma)
+    levels = grid_sequence(ny, nsigma) if (sequence and x0 is None) else [(ny, nsigma)]
+    coarse_steps = []
     if x0 is None:
-        x0 = initial_state(prob, asym)
+        p0 = problem(*levels[0])
+        x0 = initial_state(p0, asym)
+        for nyy, nn in levels[:-1]:
+            pc = problem(nyy, nn)
+            sc = pseudo_time(pc, x0, tol=tol, max_iter=max_iter, dtau0=dtau0, krylov=krylov)
+            coarse_steps.append((nyy, nn, sc.iterations))
+            nxt = levels[levels.index((nyy, nn)) + 1]
+            x0 = prolong(pc, sc.x, problem(*nxt))
+            dtau0 = max(dtau0, 1e3)  # a close start: (nearly) Newton steps from the outset
     sol = pseudo_time(prob, x0, tol=tol, max_iter=max_iter, dtau0=dtau0, callback=callback,
-                      on_good_state=on_good_state)
+                      on_good_state=on_good_state, krylov=krylov)
     sol.asymptotic = asym
+    sol.counts["coarse_grids"] = coarse_steps
+    sol.wall_time_s = time.perf_counter() - t0
     return sol

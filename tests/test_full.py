@@ -146,12 +146,17 @@ def test_manufactured_solution_converges_at_second_order():
         assert min(orders) >= 1.8, (key, orders, [e[key] for e in errs])
 
 
-def test_converged_state_does_not_depend_on_the_pseudo_time_step():
+def test_converged_state_does_not_depend_on_the_pseudo_time_step_or_the_linear_solver():
     rh = _rheology()
-    a = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11, dtau0=0.05)
-    b = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11, dtau0=50.0)
+    kw = dict(ny=16, nsigma=8, tol=1e-11, sequence=False)
+    a = solve_full(Parabola(), rh, THETA, 0.09, dtau0=0.05, **kw)
+    b = solve_full(Parabola(), rh, THETA, 0.09, dtau0=50.0, **kw)
+    c = solve_full(Parabola(), rh, THETA, 0.09, dtau0=1.0, krylov=False, **kw)
+    d = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11, sequence=True)
     assert a.iterations != b.iterations  # different paths in pseudo-time ...
-    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)  # ... to the same fixed point
+    assert c.counts["krylov_iterations"] == 0 and b.counts["krylov_iterations"] > 0
+    for other in (b, c, d):  # ... to the same fixed point
+        np.testing.assert_allclose(other.x, a.x, rtol=0, atol=1e-9)
 
 
 def test_conservation_cross_stream_flux_and_constraints():
