@@ -313,14 +313,9 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
     if solver["control"] == "area" and "area" not in solver:
         raise InputError("control = 'area' needs the cross-section area: area = ... (> 0)",
                          key="solver.area")
-    if solver["control"] == "area":
-        raise InputError("control = 'area' is not available in this version; allowed: 'flux'",
-                         key="solver.control")
-    if solver["method"] == "full" and channel_table["shape"] != "flat":
-        raise InputError(
-            f"method = 'full' is available for shape 'flat' only in this version (the "
-            f"two-dimensional full solver is being built), not for '{channel_table['shape']}'; "
-            "allowed: 'asymptotic'", key="solver.method")
+    if solver["control"] == "area" and channel_table["shape"] == "flat":
+        raise InputError("control = 'area' needs a bounded channel (the flat bed has depth 1); "
+                         "allowed: 'flux'", key="solver.control")
     if solver["control"] == "flux" and "area" in solver:
         raise InputError(f"area = {solver['area']!r} is only used with control = 'area'",
                          key="solver.area")

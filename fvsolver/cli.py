@@ -13,6 +13,7 @@ from .pipeline import (
     format_numbers,
     output_dir,
     run_asymptotic,
+    run_compare,
     run_full,
     write_resolved,
 )
@@ -45,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="run both solvers and write their differences")
     _case_args(p)
+    p.add_argument("--quiet", action="store_true", help="no progress on the terminal")
 
     p = sub.add_parser("sweep", help="run a case over the product of --vary values")
     _case_args(p)
@@ -99,13 +101,6 @@ def _dispatch(args) -> int:
         print(dump_toml(case.resolved, header=f"resolved case {case.file}"))
         print(format_numbers(case))
         return 0
-    if args.command == "compare":
-        raise InputError("compare needs the full solver, which this version does not have yet; "
-                         "allowed now: fvsolver asymptotic", key="command")
-    if getattr(args, "resume", False):
-        raise InputError("this version writes no checkpoints (restart.nc comes with the "
-                         "two-dimensional full solver), so there is nothing to resume",
-                         key="--resume")
     out = output_dir(case, args.out)
     log = Log(out / "log.txt", quiet=getattr(args, "quiet", False))
     try:
@@ -121,9 +116,14 @@ def _dispatch(args) -> int:
 def _solve(args, case, out, log) -> int:
     log(f"fvsolver {__version__} {args.command} {case.file}")
     write_resolved(case, out)
+    if args.command == "compare":
+        run_compare(case, out, log)
+        return 0
     run_asymptotic(case, out, log)  # `run` always writes the asymptotic solution too
     if args.command == "run" and case.method == "full":
-        run_full(case, out, log)
+        run_full(case, out, log, resume=args.resume)
+    elif getattr(args, "resume", False):
+        log("--resume: nothing to resume with method = 'asymptotic'")
     return 0
 
 

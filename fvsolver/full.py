@@ -661,7 +661,17 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
         x0 = initial_state(p0, asym)
         for nyy, nn in levels[:-1]:
             pc = problem(nyy, nn)
-            sc = pseudo_time(pc, x0, tol=tol, max_iter=max_iter, dtau0=dtau0, krylov=krylov)
+            try:
+                sc = pseudo_time(pc, x0, tol=tol, max_iter=max_iter, dtau0=dtau0,
+                                 krylov=krylov)
+            except SolverError as exc:  # keep the last good state, on the requested grid
+                last = None
+                if exc.solution is not None:
+                    last = FullSolution(prob, prolong(pc, exc.solution.x, prob),
+                                        exc.solution.iterations, exc.solution.residual,
+                                        exc.solution.norms, [], time.perf_counter() - t0)
+                raise SolverError(f"on the coarse grid {nn} x {nyy} (nsigma x ny) of the "
+                                  f"grid sequence: {exc}", solution=last) from exc
             coarse_steps.append((nyy, nn, sc.iterations))
             nxt = levels[levels.index((nyy, nn)) + 1]
             x0 = prolong(pc, sc.x, problem(*nxt))

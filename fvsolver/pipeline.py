@@ -15,7 +15,7 @@ from .asymptotic import Asymptotic, solve_asymptotic
 from .atomic import atomic_write
 from .case import Case, dump_toml
 from .column import solve_column
-from .errors import InputError
+from .errors import SolverError
 
 
 class Log:
@@ -115,19 +115,173 @@ def run_asymptotic(case: Case, out: Path, log: Log, figures: bool | None = None)
     return sol
 
 
-def run_full(case: Case, out: Path, log: Log) -> None:
-    """The full solver. Today: the flat bed, where the full problem is one column exactly.
+class Progress:
+    """Pseudo-time progress: residuals by block, wall time and an ETA from the recent rate."""
+
+    def __init__(self, log: Log, tol: float):
+        self.log, self.tol = log, tol
+        self.points = []
+
+    def __call__(self, rep) -> None:
+        worst = max(rep.norms.values())
+        self.points.append((rep.wall_s, math.log10(max(worst, 1e-300))))
+        eta = ""
+        if len(self.points) >= 2:
+            (t1, l1), (t2, l2) = self.points[-2], self.points[-1]
+            rate = (l1 - l2) / max(t2 - t1, 1e-9)  # decades per second
+            if rate > 0 and worst > self.tol:
+                eta = f", ETA {max(l2 - math.log10(self.tol), 0.0) / rate:.1f} s"
+        norms = " ".join(f"{k}={v:.2e}" for k, v in rep.norms.items())
+        self.log(f"  step {rep.iteration:3d}  dtau={rep.dtau:.2e}  {norms}  "
+                 f"({rep.wall_s:.2f} s{eta})")
+
+
+def full_attributes(case: Case, sol, grid) -> dict:
+    st = sol.state
+    attrs = case_attributes(case)
+    a = sol.asymptotic
+    r_fit = float(np.polyfit(grid.b, grid.s, 1)[0])
+    attrs.update(
+        I_char=case.I_char, I0=case.steady.I0, C=float(case.rheology.C(case.steady.I0)),
+        surface_ratio=float(case.rheology.surface_ratio(case.steady.I0)),
+        surface_ratio_fit=r_fit, width=float(st["yr"] - st["yl"]), y_left=float(st["yl"]),
+        y_right=float(st["yr"]), flux=sol.problem.flux(sol.x),
+        area=sol.problem.area_of(sol.x), iterations=sol.iterations, residual=sol.residual,
+        wall_time_s=sol.wall_time_s,
+        asymptotic_width=a.width, asymptotic_fill_level=a.fill_level,
+        solver=("full: staggered finite volumes on the terrain-following (xi, sigma) grid, "
+                "implicit pseudo-time stepping (JFNK, LU-preconditioned), grid sequencing"),
+        coarse_grids=str(sol.counts.get("coarse_grids", [])))
+    for k, v in sol.norms.items():
+        attrs[f"residual_{k.replace(' ', '_').replace('-', '_')}"] = v
+    if case.scales is not None:
+        attrs["width_m"] = attrs["width"] * case.scales.W
+    return attrs
+
+
+def run_full(case: Case, out: Path, log: Log, resume: bool = False):
+    """The full solver; ``solution.nc``, ``restart.nc`` checkpoints and figure 6 in ``out``."""
+    if not case.channel.bounded:
+        if resume:
+            log("--resume: the flat bed is one column, solved directly (no checkpoint used)")
+        return _run_flat(case, out, log)
+    from .full import FullProblem, solve_full
+    from .restart import read_restart, write_restart
+
+    solver = case.resolved["solver"]
+    tol = solver["tolerance"]
+    prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
+                       case.I_char, case.nsigma, case.ny, solver["regularisation"],
+                       solver["control"], solver.get("area"))
+    restart_path = out / "restart.nc"
+    x0 = None
+    if resume:
+        x0, rattrs = read_restart(restart_path, prob)
+        log(f"resuming from {restart_path} (step {rattrs.get('iteration', '?')}, residual "
+            f"{float(rattrs.get('residual', float('nan'))):.3e})")
+    log(f"full: {case.nsigma} x {case.ny} (nsigma x ny), tolerance {tol:g}")
+
+    def checkpoint(x, it):
+        r = float(np.max(np.abs(prob.residual(x))))
+        write_restart(restart_path, prob, x, {"iteration": it, "residual": r,
+                                              "case": str(case.file)})
+
+    try:
+        sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
+                         ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
+                         delta=solver["regularisation"], tol=tol,
+                         max_iter=solver["max_iterations"], control=solver["control"],
+                         area=solver.get("area"), x0=x0, callback=Progress(log, tol),
+                         on_good_state=checkpoint)
+    except SolverError as exc:
+        saved = ""
+        if exc.solution is not None and np.all(np.isfinite(exc.solution.x)):
+            write_restart(restart_path, prob, exc.solution.x,
+                          {"iteration": exc.solution.iterations,
+                           "residual": float(exc.solution.residual), "case": str(case.file)})
+            saved = f"; the last good state is saved in {restart_path} (resume with --resume)"
+        raise SolverError(f"{exc}{saved}", solution=exc.solution) from exc
+    checkpoint(sol.x, sol.iterations)
+    grid, fields = sol.fields()
+    attrs = full_attributes(case, sol, grid)
+    path = netcdf.write_fields(out / "solution.nc", grid.y, grid.sigma, grid.b, grid.s, fields,
+                               attrs)
+    log(f"full: {sol.iterations} steps on the final grid, max residual {sol.residual:.3e}, "
+        f"{sol.wall_time_s:.2f} s; contact lines [{attrs['y_left']:.6g}, "
+        f"{attrs['y_right']:.6g}], s_y/b_y fit {attrs['surface_ratio_fit']:.4f} "
+        f"(asymptotic r = {attrs['surface_ratio']:.4f}), flux {attrs['flux']:.12g}")
+    log(f"wrote {path}")
+    if case.resolved["output"]["figures"]:
+        p = figure6(case, sol, grid, fields, out / "figures" / "full_vs_asymptotic.png")
+        log(f"wrote {p}")
+    return sol
+
+
+def figure6(case: Case, sol, grid, fields, path: Path) -> Path:
+    a = sol.asymptotic
+    ag, af = a.fields_at(a.grid_at(np.linspace(a.y_left, a.y_right, 241),
+                                   np.linspace(0.0, 1.0, 61)))
+    title = case.title or case.directory.name
+    return plotting.figure_full_vs_asymptotic(
+        path, (grid.y, grid.z, grid.b, grid.s, fields), (ag.y, ag.z, ag.b, ag.s, af),
+        case.epsilon, title)
+
+
+def differences(sol_grid, full_fields, asym: Asymptotic) -> tuple[dict, dict]:
+    """Full minus asymptotic at equal (xi, sigma): the same relative position in each
+    solution's own wetted section. Returns the difference fields and scalar measures."""
+    ny = sol_grid.y.size
+    xi = (np.arange(ny) + 0.5) / ny
+    ga = asym.grid_at(asym.y_left + asym.width * xi, sol_grid.sigma)
+    _, fa = asym.fields_at(ga)
+    diff = {k: full_fields[k] - fa[k] for k in ("u", "v", "w", "p")}
+    scalars = {}
+    for k in ("u", "v", "w", "p"):
+        ref = float(np.sqrt(np.mean(fa[k] ** 2)))
+        scalars[f"rms_relative_difference_{k}"] = (
+            float(np.sqrt(np.mean(diff[k] ** 2))) / ref if ref > 0 else float("nan"))
+    return diff, scalars
+
+
+def run_compare(case: Case, out: Path, log: Log) -> None:
+    """Both solvers, then ``difference.nc`` (full - asymptotic at equal xi, sigma)."""
+    asym = run_asymptotic(case, out, log)
+    sol = run_full(case, out, log)
+    if sol is None:  # the flat bed: compare the files directly
+        full, _ = netcdf.read(out / "solution.nc")
+        grid_fields = {k: full[k] for k in ("u", "v", "w", "p")}
+        from .asymptotic import Grid
+
+        grid = Grid(y=full["y"], sigma=full["sigma"], b=full["b"], s=full["s"])
+        attrs = case_attributes(case)
+    else:
+        grid, grid_fields = sol.fields()
+        attrs = full_attributes(case, sol, grid)
+    diff, scalars = differences(grid, grid_fields, asym)
+    attrs.update(scalars)
+    attrs["comment"] = ("full minus asymptotic at equal (xi, sigma), i.e. the same relative "
+                        "position in each solution's own wetted cross-section")
+    if sol is not None:
+        attrs["surface_ratio_difference"] = attrs["surface_ratio_fit"] - attrs["surface_ratio"]
+        attrs["width_difference"] = attrs["width"] - asym.width
+    path = netcdf.write_fields(out / "difference.nc", grid.y, grid.sigma, grid.b, grid.s,
+                               diff, attrs)
+    for k, v in scalars.items():
+        log(f"compare: {k} = {v:.4g}")
+    if sol is not None:
+        log(f"compare: s_y/b_y {attrs['surface_ratio_fit']:.4f} (full) vs "
+            f"{attrs['surface_ratio']:.4f} (asymptotic); width {attrs['width']:.5f} vs "
+            f"{asym.width:.5f}")
+    log(f"wrote {path}")
+
+
+def _run_flat(case: Case, out: Path, log: Log) -> None:
+    """The full solver on the flat bed, where the full problem is one column exactly.
 
     On a flat, laterally periodic bed every y-derivative vanishes, so continuity and no slip
     give w = 0, the cross-stream balance gives v = 0, and the steady state is the column
     problem of :mod:`fvsolver.column` for any rheology and Froude number.
     """
-    if case.channel.bounded:
-        raise InputError(
-            f"method 'full' is available for the 'flat' channel only in this version (the "
-            f"two-dimensional solver is being built); got shape "
-            f"'{case.resolved['channel']['shape']}'; allowed: 'asymptotic', or shape 'flat'",
-            key="solver.method", file=case.file)
     t0 = time.perf_counter()
     solver = case.resolved["solver"]
     n = case.nsigma

@@ -109,3 +109,46 @@ def asymptotic_figures(directory: Path, y, z, b, s, fields: dict, title: str = "
                               fields["v1"], fields["w2"], fields["psi"],
                               labels=(r"$\tilde v^{(1)}$", r"$\tilde w^{(2)}$"), title=title),
     ]
+
+
+def streamfunction(z, v):
+    """psi = int_b^z v dz' per column (midpoint rule on the cell centres), shape of v."""
+    dz = np.diff(z, axis=0, prepend=2 * z[:1] - z[1:2])  # cell heights (uniform in sigma)
+    return np.cumsum(v * dz, axis=0) - 0.5 * v * dz
+
+
+def figure_full_vs_asymptotic(path: Path, full: tuple, asym: tuple, eps: float,
+                              title: str = "") -> Path:
+    """Paper figure 6 layout: p, u, v, w of the full solution (left) beside the asymptotic
+    solution (right), each with its own surface and base; one colour scale per row.
+
+    ``full`` and ``asym`` are (y, z, b, s, fields) with fields u, v, w, p (v = eps v1 and
+    w = eps^2 w2 for the asymptotic solution, so the two columns compare directly).
+    """
+    rows = (("p", r"$\tilde p$", "viridis", False), ("u", r"$\tilde u$", "viridis", False),
+            ("v", r"$\tilde v$", "RdBu_r", True), ("w", r"$\tilde w$", "RdBu_r", True))
+    fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True, sharey=True,
+                             layout="constrained")
+    for i, (name, label, cmap, sym) in enumerate(rows):
+        lim_lo = min(float(np.min(full[4][name])), float(np.min(asym[4][name])))
+        lim_hi = max(float(np.max(full[4][name])), float(np.max(asym[4][name])))
+        if sym:
+            lim_hi = max(abs(lim_lo), abs(lim_hi)) or 1.0
+            lim_lo = -lim_hi
+        for j, (y, z, b, s, f) in enumerate((full, asym)):
+            ax = axes[i, j]
+            mesh = ax.pcolormesh(np.broadcast_to(y, z.shape), z, f[name], shading="gouraud",
+                                 cmap=cmap, vmin=lim_lo, vmax=lim_hi, rasterized=True)
+            if name in ("v", "w"):
+                _stream(ax, y, z, streamfunction(z, f["v"]))
+            _lines(ax, y, b, s)
+            ax.set_title(f"({'abcdefgh'[2 * i + j]}) {label}, "
+                         f"{'full solver' if j == 0 else 'asymptotic (section 4)'}",
+                         loc="left", fontsize=9)
+        plt.colorbar(mesh, ax=axes[i, :], fraction=0.03, pad=0.01)
+    for ax in axes[:, 0]:
+        ax.set_ylabel(r"$\tilde z$")
+    for ax in axes[-1]:
+        ax.set_xlabel(r"$\tilde y$")
+    fig.suptitle((title + "\n" if title else "") + rf"$\epsilon$ = {eps:g}", fontsize=10)
+    return save(fig, path)

@@ -94,10 +94,103 @@ def test_run_with_asymptotic_method(tmp_path):
     assert (tmp_path / "o" / "asymptotic.nc").is_file()
 
 
-def test_run_full_is_refused_clearly_for_now(tmp_path, capsys):
-    d = make_case(tmp_path)
-    assert main(["run", str(d), "--set", "solver.method=full", "--quiet"]) == 2
-    assert "solver.method" in capsys.readouterr().err
+def _full_case(tmp_path, name="full", extra=""):
+    return make_case(tmp_path, GOOD.replace('method = "asymptotic"', 'method = "full"' + extra),
+                     name=name)
+
+
+def test_run_full_writes_solution_checkpoint_log_and_figure_6(tmp_path):
+    d = _full_case(tmp_path)
+    assert main(["run", str(d), "--quiet", "--set", "output.figures=true"]) == 0
+    out = d / "output"
+    for name in ("solution.nc", "asymptotic.nc", "restart.nc", "log.txt",
+                 "figures/full_vs_asymptotic.png", "case.resolved.toml"):
+        assert (out / name).is_file(), name
+    full, attrs = netcdf.read(out / "solution.nc")
+    asym, _ = netcdf.read(out / "asymptotic.nc")
+    assert full["u"].shape == asym["u"].shape == (8, 24)
+    for key in ("u", "v", "w", "p", "inertial_number"):
+        assert np.all(np.isfinite(full[key])), key
+    assert attrs["residual"] <= 1e-8 and attrs["iterations"] >= 1
+    assert attrs["flux"] == pytest.approx(1.0, abs=1e-8)
+    assert attrs["width"] == pytest.approx(attrs["y_right"] - attrs["y_left"])
+    assert attrs["y_left"] == pytest.approx(full["y"][0] - attrs["width"] / 48)
+    np.testing.assert_allclose(full["b"][[0, -1]], 4 * full["y"][[0, -1]] ** 2)
+    assert np.abs(full["v"]).max() > 0 and full["s"][12] > full["s"][0]
+    log = (out / "log.txt").read_text()
+    assert "step   1" in log and "x-momentum=" in log
+
+
+def test_resume_continues_from_the_checkpoint(tmp_path, capsys):
+    d = _full_case(tmp_path)
+    assert main(["run", str(d), "--resume", "--quiet"]) == 2  # nothing to resume yet
+    err = capsys.readouterr().err
+    assert "--resume" in err and "restart.nc" in err
+    assert main(["run", str(d), "--quiet"]) == 0
+    first, _ = netcdf.read(d / "output" / "solution.nc")
+    assert main(["run", str(d), "--resume", "--quiet"]) == 0
+    again, attrs = netcdf.read(d / "output" / "solution.nc")
+    assert attrs["iterations"] == 0  # the checkpoint is already steady
+    np.testing.assert_allclose(again["u"], first["u"], rtol=0, atol=1e-12)
+    # a checkpoint for another grid is refused
+    assert main(["run", str(d), "--resume", "--quiet", "--set", "grid.ny=32"]) == 2
+    assert "grid" in capsys.readouterr().err
+
+
+def test_a_run_that_does_not_converge_exits_3_and_keeps_the_last_good_state(tmp_path, capsys):
+    d = _full_case(tmp_path)
+    assert main(["run", str(d), "--quiet", "--set", "solver.max_iterations=2",
+                 "--set", "solver.tolerance=1e-14"]) == 3
+    err = capsys.readouterr().err
+    assert "residual" in err and "restart.nc" in err and "steps" in err
+    out = d / "output"
+    assert not (out / "solution.nc").exists()
+    from fvsolver.full import FullProblem
+    from fvsolver.restart import read_restart
+
+    case = load_case(d)
+    prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
+                       case.I_char, case.nsigma, case.ny)
+    x, attrs = read_restart(out / "restart.nc", prob)
+    assert np.all(np.isfinite(x)) and attrs["iteration"] >= 1
+    # and the run can be resumed to convergence from there
+    assert main(["run", str(d), "--quiet", "--resume"]) == 0
+
+
+def test_area_control_reproduces_the_flux_controlled_state(tmp_path):
+    d = _full_case(tmp_path)
+    assert main(["run", str(d), "--quiet"]) == 0
+    full, attrs = netcdf.read(d / "output" / "solution.nc")
+    e = _full_case(tmp_path, "area", f'\ncontrol = "area"\narea = {float(attrs["area"])!r}')
+    assert main(["run", str(e), "--quiet"]) == 0
+    other, attrs_a = netcdf.read(e / "output" / "solution.nc")
+    assert attrs_a["area"] == pytest.approx(attrs["area"], abs=1e-12)
+    assert attrs_a["flux"] == pytest.approx(1.0, abs=1e-7)
+    np.testing.assert_allclose(other["u"], full["u"], atol=1e-7)
+
+
+def test_compare_writes_the_differences(tmp_path):
+    d = _full_case(tmp_path)
+    assert main(["compare", str(d), "--quiet"]) == 0
+    diff, attrs = netcdf.read(d / "output" / "difference.nc")
+    full, _ = netcdf.read(d / "output" / "solution.nc")
+    asym, _ = netcdf.read(d / "output" / "asymptotic.nc")
+    # the asymptotic file shares (xi, sigma) with the full one: the difference is direct
+    np.testing.assert_allclose(diff["u"], full["u"] - asym["u"], atol=1e-12)
+    assert 0 < attrs["rms_relative_difference_u"] < 1
+    assert attrs["surface_ratio_difference"] == pytest.approx(
+        attrs["surface_ratio_fit"] - attrs["surface_ratio"])
+
+
+@pytest.mark.parametrize("shape", ['shape = "cosine"\nwavelength = 2.0',
+                                   'shape = "power"\nexponent = 4.0',
+                                   'shape = "polynomial"\ncoefficients = [0.1, -0.4, 4.0, 2.0]'])
+def test_full_solver_converges_on_every_channel_family(tmp_path, shape):
+    d = make_case(tmp_path, GOOD.replace('shape = "parabola"', shape).replace(
+        'method = "asymptotic"', 'method = "full"'))
+    assert main(["run", str(d), "--quiet"]) == 0
+    full, attrs = netcdf.read(d / "output" / "solution.nc")
+    assert attrs["residual"] <= 1e-8 and attrs["flux"] == pytest.approx(1.0, abs=1e-8)
 
 
 def _replace(old, new):
@@ -203,6 +296,15 @@ def test_every_shipped_case_solves(tmp_path, case_dir):
         assert attrs["flux"] == pytest.approx(1.0, rel=1e-9)
     if "flux_kg_s" in attrs:
         assert attrs["width_m"] == pytest.approx(attrs["width"] * attrs["W_m"])
+    # and the full solver (the shipped method) on a small grid
+    assert load_case(src).method == "full"
+    assert main(["run", str(src), "--out", str(tmp_path / "full"), "--quiet",
+                 "--set", "output.figures=false", "--set", "grid.ny=16",
+                 "--set", "grid.nsigma=6"]) == 0
+    _, attrs = netcdf.read(tmp_path / "full" / "solution.nc")
+    assert attrs["residual"] <= load_case(src).resolved["solver"]["tolerance"]
+    if "flux_kg_s" in attrs:
+        assert attrs["width_m"] == pytest.approx(attrs["width"] * attrs["W_m"])
 
 
 def test_I_char_falls_back_to_I0_when_mu1_never_reaches_tan_theta(tmp_path, capsys):
@@ -236,12 +338,6 @@ def test_full_run_on_the_flat_bed_is_the_exact_bagnold_column(tmp_path):
     assert errors[1] < errors[0] / 2.5  # converging at about order 1.5 in max norm
 
 
-def test_resume_without_checkpoints_is_refused(tmp_path, capsys):
-    d = make_case(tmp_path)
-    assert main(["run", str(d), "--resume", "--quiet"]) == 2
-    assert "--resume" in capsys.readouterr().err
-
-
 def test_resolved_case_of_a_table_case_and_an_odd_title_is_valid(tmp_path):
     src = ROOT / "cases" / "measured-section"
     d = tmp_path / "table-case"
@@ -269,13 +365,14 @@ def test_unreadable_inputs_and_outputs_exit_2(tmp_path, capsys):
     assert "a-file" in capsys.readouterr().err
 
 
-def test_options_not_available_yet_are_refused_at_check(tmp_path, capsys):
-    d = make_case(tmp_path, _replace('method = "asymptotic"', 'method = "full"'))
+def test_area_control_needs_an_area_and_a_bounded_channel(tmp_path, capsys):
+    d = make_case(tmp_path, _replace('method = "asymptotic"',
+                                     'method = "full"\ncontrol = "area"'))
     assert main(["check", str(d)]) == 2
-    assert "solver.method" in capsys.readouterr().err
-    e = make_case(tmp_path, _replace('method = "asymptotic"',
-                                     'method = "asymptotic"\ncontrol = "area"\narea = 1.0'),
-                  name="area")
+    assert "solver.area" in capsys.readouterr().err
+    flat = (ROOT / "cases" / "flat-bagnold" / "case.toml").read_text().replace(
+        'tolerance = 1e-12', 'tolerance = 1e-12\ncontrol = "area"\narea = 1.0')
+    e = make_case(tmp_path, flat, name="flat")
     assert main(["check", str(e)]) == 2
     assert "solver.control" in capsys.readouterr().err
 
