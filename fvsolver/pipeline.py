@@ -184,7 +184,7 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
     def checkpoint(x, it):
         r = float(np.max(np.abs(prob.residual(x))))
         write_restart(restart_path, prob, x, {"iteration": it, "residual": r,
-                                              "case": str(case.file)})
+                                              "case": case.directory.name})
 
     try:
         sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
@@ -198,7 +198,7 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
         if exc.solution is not None and np.all(np.isfinite(exc.solution.x)):
             write_restart(restart_path, prob, exc.solution.x,
                           {"iteration": exc.solution.iterations,
-                           "residual": float(exc.solution.residual), "case": str(case.file)})
+                           "residual": float(exc.solution.residual), "case": case.directory.name})
             saved = f"; the last good state is saved in {restart_path} (resume with --resume)"
         raise SolverError(f"{exc}{saved}", solution=exc.solution) from exc
     checkpoint(sol.x, sol.iterations)
