@@ -348,6 +348,111 @@ class FullProblem:
         return float((f["yr"] - f["yl"]) * np.sum(h) / self.ny)
 
 
+class HalfProblem:
+    """The left half of a mirror-symmetric problem (symmetric channel, even ny): exact symmetry.
+
+    The half state holds u, w, p, s of the left columns, v of the left faces (v = 0 on the
+    centreline face by symmetry, so it is not an unknown) and y_l (y_r = -y_l). The full state
+    is x = E x_half (even fields mirrored, v mirrored with a sign change); the residual is
+    the full residual restricted to the left-half rows (the mirrored rows are the same
+    equations, and the y-momentum row on the centreline face vanishes identically), and the
+    Jacobian is P J E by the chain rule. Square: one row per unknown.
+    """
+
+    def __init__(self, full: FullProblem):
+        if full.ny % 2 or not full.channel.symmetric:
+            raise ValueError("the half problem needs a symmetric channel and an even ny")
+        self.full = full
+        n, ny = full.nsigma, full.ny
+        h = ny // 2
+        cols_e, rows_e, vals_e = [], [], []  # E: full index <- half index, with sign
+        half_index = {}
+        size = 0
+
+        def add_half(name, k, j):
+            nonlocal size
+            half_index[(name, k, j)] = size
+            size += 1
+
+        for name, (nk, nj_half) in (("u", (n, h)), ("v", (n, h - 1)), ("w", (n - 1, h)),
+                                    ("p", (n, h))):
+            for k in range(nk):
+                for j in range(nj_half):
+                    add_half(name, k, j)
+        for j in range(h):
+            add_half("s", 0, j)
+        add_half("yl", 0, 0)
+        self.size = size
+        off = full.offsets
+
+        def link(name, k, j, nj, src, sign):
+            a, _ = off[name]
+            rows_e.append(a + k * nj + j)
+            cols_e.append(half_index[src])
+            vals_e.append(sign)
+
+        for name, nk, nj in (("u", n, ny), ("p", n, ny), ("w", n - 1, ny)):
+            for k in range(nk):
+                for j in range(nj):
+                    jm = j if j < h else ny - 1 - j
+                    link(name, k, j, nj, (name, k, jm), 1.0)
+        for k in range(n):
+            for j in range(ny - 1):  # face j + 1/2; the centreline face is j = h - 1
+                if j < h - 1:
+                    link("v", k, j, ny - 1, ("v", k, j), 1.0)
+                elif j > h - 1:
+                    link("v", k, j, ny - 1, ("v", k, ny - 2 - j), -1.0)
+        for j in range(ny):
+            link("s", 0, j, ny, ("s", 0, j if j < h else ny - 1 - j), 1.0)
+        rows_e += [off["yl"][0], off["yr"][0]]
+        cols_e += [half_index[("yl", 0, 0)]] * 2
+        vals_e += [1.0, -1.0]
+        self.E = sp.csr_matrix((vals_e, (rows_e, cols_e)), shape=(full.size, size))
+        rs = full.row_slices()
+        keep = []
+        for block, nj, jmax in (("x", ny, h), ("y", ny - 1, h - 1), ("z", ny, h), ("c", ny, h)):
+            start = rs[block].start
+            nk = n
+            for k in range(nk):
+                keep.extend(start + k * nj + j for j in range(jmax))
+        keep.append(rs["edges"].start)  # the left contact line
+        self.rows = np.array(keep)
+        if self.rows.size != size:
+            raise AssertionError("half problem is not square")
+        self.channel = full.channel
+
+    # the interface pseudo_time uses ----------------------------------------------------
+    def expand(self, xh: np.ndarray) -> np.ndarray:
+        return self.E @ xh
+
+    def restrict(self, x: np.ndarray) -> np.ndarray:
+        """The half state of a (symmetric) full state: the entries E picks with sign +1."""
+        e = self.E.tocoo()
+        xh = np.empty(self.size)
+        plus = e.data > 0
+        xh[e.col[plus]] = x[e.row[plus]]
+        return xh
+
+    def residual(self, xh: np.ndarray) -> np.ndarray:
+        return self.full.residual(self.expand(xh))[self.rows]
+
+    def jacobian(self, xh: np.ndarray, r0: np.ndarray | None = None) -> sp.csc_matrix:
+        jac = self.full.jacobian(self.expand(xh))
+        return (jac.tocsr()[self.rows] @ self.E).tocsc()
+
+    def mass(self) -> np.ndarray:
+        return self.full.mass()[self.rows]
+
+    def unpack(self, xh: np.ndarray) -> dict:
+        return self.full.unpack(self.expand(xh))
+
+    def centres(self, yl, yr):
+        return self.full.centres(yl, yr)
+
+    def residual_norms(self, xh: np.ndarray) -> dict:
+        return self.full.residual_norms(self.expand(xh))
+
+
 # ---- initial guess -----------------------------------------------------------------------
 def initial_state(prob: FullProblem, asym: Asymptotic) -> np.ndarray:
     """The asymptotic solution at the same eps, sampled where each unknown lives."""
@@ -629,16 +734,43 @@ def grid_sequence(ny: int, nsigma: int, min_ny: int = 16, min_nsigma: int = 4) -
     return levels[::-1]
 
 
+def _solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=None,
+                 **kw) -> FullSolution:
+    """pseudo_time on ``prob``, or on its left half (exact mirror symmetry) when ``half``;
+    the solution (and every state passed on) is always the full one."""
+    if not half:
+        return pseudo_time(prob, x0, on_good_state=on_good_state, **kw)
+    hp = HalfProblem(prob)
+    good = None
+    if on_good_state is not None:
+        def good(xh, it):
+            on_good_state(hp.expand(xh), it)
+    try:
+        sol = pseudo_time(hp, hp.restrict(x0), on_good_state=good, **kw)
+    except SolverError as exc:
+        if exc.solution is not None:
+            s = exc.solution
+            exc.solution = FullSolution(prob, hp.expand(s.x), s.iterations, s.residual,
+                                        s.norms, s.history, s.wall_time_s, counts=s.counts)
+        raise
+    out = FullSolution(prob, hp.expand(sol.x), sol.iterations, sol.residual,
+                       prob.residual_norms(hp.expand(sol.x)), sol.history, sol.wall_time_s,
+                       counts=dict(sol.counts, half_domain=True))
+    return out
+
+
 def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: float,
                froude: float = 0.0, ny: int = 32, nsigma: int = 16, I_char: float | None = None,
                delta: float = 1e-6, tol: float = 1e-8, max_iter: int = 100,
                control: str = "flux", area: float | None = None, x0: np.ndarray | None = None,
                dtau0: float = 1.0, callback=None, on_good_state=None, sequence: bool = True,
-               krylov: bool = True) -> FullSolution:
+               krylov: bool = True, symmetry: bool | None = None) -> FullSolution:
     """Steady full solution, started from the asymptotic one (or from ``x0``).
 
     With ``sequence`` (and no ``x0``), coarser grids (halving ny and nsigma, down to 16 x 4)
-    are solved first and each solution, interpolated, starts the next grid.
+    are solved first and each solution, interpolated, starts the next grid. ``symmetry``
+    (default: whenever the channel is symmetric and ny is even) solves the left half with
+    exact mirror conditions.
     """
     t0 = time.perf_counter()
     if not channel.bounded:
@@ -648,22 +780,26 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     if I_char is None:
         I_char = rheology.characteristic_inertial_number(theta)
     asym = solve_asymptotic(channel, rheology, theta, epsilon, I_char)
+    if symmetry is None:
+        symmetry = bool(channel.symmetric)
 
     def problem(nyy, nn):
         return FullProblem(channel, rheology, theta, epsilon, froude, I_char, nn, nyy, delta,
                            control, area)
 
+    def half(nyy):
+        return symmetry and nyy % 2 == 0
+
     prob = problem(ny, nsigma)
     levels = grid_sequence(ny, nsigma) if (sequence and x0 is None) else [(ny, nsigma)]
     coarse_steps = []
+    kw = dict(tol=tol, max_iter=max_iter, krylov=krylov)
     if x0 is None:
-        p0 = problem(*levels[0])
-        x0 = initial_state(p0, asym)
+        x0 = initial_state(problem(*levels[0]), asym)
         for nyy, nn in levels[:-1]:
             pc = problem(nyy, nn)
             try:
-                sc = pseudo_time(pc, x0, tol=tol, max_iter=max_iter, dtau0=dtau0,
-                                 krylov=krylov)
+                sc = _solve_level(pc, x0, half(nyy), dtau0=dtau0, **kw)
             except SolverError as exc:  # keep the last good state, on the requested grid
                 last = None
                 if exc.solution is not None:
@@ -676,8 +812,8 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
             nxt = levels[levels.index((nyy, nn)) + 1]
             x0 = prolong(pc, sc.x, problem(*nxt))
             dtau0 = max(dtau0, 1e3)  # a close start: (nearly) Newton steps from the outset
-    sol = pseudo_time(prob, x0, tol=tol, max_iter=max_iter, dtau0=dtau0, callback=callback,
-                      on_good_state=on_good_state, krylov=krylov)
+    sol = _solve_level(prob, x0, half(ny), on_good_state=on_good_state, dtau0=dtau0,
+                       callback=callback, **kw)
     sol.asymptotic = asym
     sol.counts["coarse_grids"] = coarse_steps
     sol.wall_time_s = time.perf_counter() - t0

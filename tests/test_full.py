@@ -176,15 +176,21 @@ def test_conservation_cross_stream_flux_and_constraints():
     np.testing.assert_allclose(sol_a.x, sol.x, rtol=0, atol=1e-8)
 
 
-def test_symmetric_channel_gives_a_mirror_symmetric_solution():
-    sol = solve_full(Parabola(), _rheology(), THETA, 0.09, ny=16, nsigma=8, tol=1e-11)
-    st = sol.state
+def test_symmetric_channel_gives_a_mirror_symmetric_solution_and_the_half_domain_agrees():
+    whole = solve_full(Parabola(), _rheology(), THETA, 0.09, ny=16, nsigma=8, tol=1e-11,
+                       symmetry=False)
+    half = solve_full(Parabola(), _rheology(), THETA, 0.09, ny=16, nsigma=8, tol=1e-11)
+    assert half.counts.get("half_domain") and not whole.counts.get("half_domain")
+    st = whole.state  # the whole-domain solve finds the symmetry by itself ...
     assert st["yl"] == pytest.approx(-st["yr"], abs=1e-12)
     np.testing.assert_allclose(st["u"], st["u"][:, ::-1], atol=1e-10)
     np.testing.assert_allclose(st["p"], st["p"][:, ::-1], atol=1e-10)
     np.testing.assert_allclose(st["s"], st["s"][::-1], atol=1e-11)
     np.testing.assert_allclose(st["v"], -st["v"][:, ::-1], atol=1e-11)
     np.testing.assert_allclose(st["w"], st["w"][:, ::-1], atol=1e-11)
+    # ... and the half-domain solve (exact mirror conditions) gives the same state
+    np.testing.assert_allclose(half.x, whole.x, rtol=0, atol=1e-9)
+    assert max(half.norms.values()) <= 1e-11  # the full residual, not only the half's
 
 
 def test_asymmetric_channel_and_its_reflection():
@@ -250,3 +256,28 @@ def test_asymptotic_limit_over_the_paper_range():
         vals = [e[key] for e in errs]
         assert all(b > a for a, b in zip(vals, vals[1:])), (key, vals)
         assert math.log2(vals[2] / vals[0]) / 2 >= 1.0, (key, vals)
+
+
+def test_half_problem_jacobian_equals_dense_finite_differences(rng):
+    from fvsolver.full import HalfProblem
+
+    rh = _rheology()
+    ich = rh.characteristic_inertial_number(THETA)
+    asym = solve_asymptotic(Parabola(), rh, THETA, 0.09, ich)
+    full = FullProblem(Parabola(), rh, THETA, 0.09, 0.5, ich, 4, 8)
+    half = HalfProblem(full)
+    xh = half.restrict(_perturbed(full, asym, rng))
+    r0 = half.residual(xh)
+    assert r0.size == xh.size == half.size
+    jac = half.jacobian(xh, r0).toarray()
+    dense = np.empty_like(jac)
+    for i in range(half.size):
+        xp = xh.copy()
+        dx = 1e-7 * (abs(xh[i]) + 1e-2)
+        xp[i] += dx
+        dense[:, i] = (half.residual(xp) - r0) / dx
+    np.testing.assert_allclose(jac, dense, rtol=0, atol=2e-6 * np.max(np.abs(dense)))
+    # the expansion is mirror-symmetric: u even, v odd
+    f = half.unpack(xh)
+    np.testing.assert_array_equal(f["u"], f["u"][:, ::-1])
+    np.testing.assert_array_equal(f["v"], -f["v"][:, ::-1])
