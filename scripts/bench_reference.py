@@ -9,7 +9,9 @@ GMRES iterations, peak memory, and the error against the finest grid (surface s,
 contact line). Cold start: one run in a process with an empty numba cache.
 
 Variants:
-- ``default``: grid sequencing + JFNK steps preconditioned by the last LU (what `run` does);
+- ``default``: grid sequencing, the exact half domain (the parabola is symmetric) and JFNK
+  steps preconditioned by the last LU (what `run` does);
+- ``whole-domain``: the same on the whole section (what an asymmetric channel costs);
 - ``newton-lu``: one grid, a fresh Jacobian and sparse LU at every step (the limit: a
   Newton solve of the same discrete equations with a direct factorisation).
 
@@ -47,7 +49,9 @@ rh = make_rheology({"mu1": {"law": "jop", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0
                     "N1": 0.1, "N2": -0.1})
 kw = dict(tol=1e-8, delta=1e-6)
 if variant == "newton-lu":
-    kw.update(sequence=False, krylov=False, dtau0=1e3)
+    kw.update(sequence=False, krylov=False, dtau0=1e3, symmetry=False)
+elif variant == "whole-domain":
+    kw.update(symmetry=False)
 t0 = time.perf_counter()
 if warm:
     solve_full(Parabola(), rh, math.radians(29), 0.09, ny=16, nsigma=4, **kw)
@@ -110,9 +114,9 @@ def main():
     grids = GRIDS[:3] if args.quick else GRIDS
     results = {}
     tmp = Path(tempfile.mkdtemp())
-    for variant in ("default", "newton-lu"):
+    for variant in ("default", "whole-domain", "newton-lu"):
         for ny, n in grids:
-            if variant == "newton-lu" and ny > 128:
+            if variant != "default" and ny > 128:
                 continue  # minutes per run: the limit is clear from the smaller grids
             repeats = 5 if ny <= 64 else (3 if ny <= 128 else 1)
             path = tmp / f"{variant}-{ny}x{n}.npz"
@@ -182,7 +186,7 @@ def write_report(out: Path, rows, cold, cold_total, finest):
               f"{cold_total:.1f} s.", ""]
     (out / "performance-full.md").write_text("\n".join(lines) + "\n")
     fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
-    for variant, marker in (("default", "o-"), ("newton-lu", "s--")):
+    for variant, marker in (("default", "o-"), ("whole-domain", "^-"), ("newton-lu", "s--")):
         pts = [(err["u"], np.median(res["times"]), ny) for v, ny, n, res, err in rows
                if v == variant and err]
         if pts:
