@@ -20,10 +20,11 @@ Derivation and checks: ``docs/numerics.md``.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import quad
+from scipy.integrate import IntegrationWarning, quad
 from scipy.optimize import brentq
 
 from .channel import Channel
@@ -67,8 +68,10 @@ class Asymptotic:
     def flux_of_level(self, level: float) -> float:
         """Flux (4.34) for fill level ``level``: (2 I~0 / (5 sqrt C)) int h^(5/2) dy."""
         yl, yr = self.channel.contact_lines(level)
-        val, _ = quad(lambda y: max(float(level - self.channel.b(y)), 0.0) ** 2.5, yl, yr,
-                      epsabs=1e-15, epsrel=1e-12, limit=200)
+        with warnings.catch_warnings():  # quad warns when round-off stops it short of 1e-12
+            warnings.simplefilter("ignore", IntegrationWarning)
+            val, _ = quad(lambda y: max(float(level - self.channel.b(y)), 0.0) ** 2.5, yl, yr,
+                          epsabs=1e-15, epsrel=1e-12, limit=200)
         return 2 * self.I0_scaled / (5 * math.sqrt(self.C)) * (1 - self.r) ** 2.5 * val
 
     def _close_flux(self) -> float:

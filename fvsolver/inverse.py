@@ -617,6 +617,12 @@ def add_arguments(p) -> None:
                         "0: linearised fit covariances)")
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="random seed of the bootstrap (default 0)")
+    p.add_argument("--full-model", dest="full_model", metavar="RHEOLOGY.toml",
+                   help="also fit N2 through the full solver at the measured eps and Fr: a "
+                        "TOML file (a case file, or one holding [rheology]) giving mu1 and N1")
+    p.add_argument("--fit-area", dest="fit_area", action="store_true",
+                   help="with --full-model: fit the cross-section area too (area control) "
+                        "instead of imposing the measured flux")
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default: the first profile's folder + /inference)")
 
@@ -634,6 +640,20 @@ def main_infer(args) -> int:
     n1 = args.N1
     if n1 is not None and not math.isfinite(n1):
         raise InputError(f"--N1 {n1!r} is not allowed; allowed: a finite number", key="--N1")
+    rheology = None
+    if getattr(args, "full_model", None):
+        from .inverse_full import read_rheology
+
+        rheology = read_rheology(args.full_model)
+        try:
+            from .rheology import make_rheology
+
+            make_rheology({**rheology, "N2": 0.0})
+        except InputError as exc:
+            exc.file = exc.file or args.full_model
+            raise
+    elif getattr(args, "fit_area", False):
+        raise InputError("--fit-area needs --full-model", key="--fit-area")
     files = collect_files(args.profiles)
     cli = {k: getattr(args, k, None) for k in FILE_KEYS}
     profiles = [read_profile(f, cli) for f in files]
@@ -648,6 +668,13 @@ def main_infer(args) -> int:
         while stem in names:
             stem += "_"
         names.add(stem)
+        if rheology is not None:
+            from .inverse_full import full_model_fit
+
+            rec["full_model"] = full_model_fit(prof.y, prof.s, prof.b, prof.params, rheology,
+                                               est, n1, fit_area=args.fit_area)
+            rec["N2_full_model"] = rec["full_model"]["N2"]
+            rec["N2_full_model_std"] = rec["full_model"]["N2_std"]
         rec["outputs"] = {"json": f"{stem}.json", "figure": f"{stem}.png"}
         write_json(out / f"{stem}.json", rec)
         figure_profile(out / f"{stem}.png", prof, est, rec)
@@ -658,6 +685,12 @@ def main_infer(args) -> int:
               f"mu1 = {rec['mu1']:.4g}, N2 = {rec['N2']:.4g} ± {sd:.2g}, "
               f"r = {rec['surface_ratio']:.4g}, {est.n_wetted} wetted points "
               f"-> {out / (stem + '.json')}", file=sys.stdout)
+        if rheology is not None:
+            fm = rec["full_model"]
+            print(f"  full model (eps = {fm['epsilon']:.3g}, Fr = {fm['froude']:.3g}): "
+                  f"N2 = {fm['N2']:.4g} ± {fm['N2_std']:.2g} (shallow {fm['N2_shallow']:.4g}, "
+                  f"difference {fm['N2_difference']:+.3g}), rms misfit "
+                  f"{fm['rms_residual_m']:.2g} m, {fm['full_solves']} full solves")
     if not single:
         write_table(out / "inference_table.csv", records)
         figure_summary(out / "inference_summary.png", records)

@@ -44,7 +44,9 @@ TABLE_COLUMNS = ("file", "theta_deg", "flux_kg_s", "inertial_number", "inertial_
 def table_rows(records: list[dict]) -> tuple[list[str], list[dict]]:
     truth_keys = sorted({k for r in records for k, v in r["metadata"].items()
                          if k.startswith("true_") and isinstance(v, float)})
-    cols = [*TABLE_COLUMNS, *truth_keys]
+    full = ["N2_full_model", "N2_full_model_std"] if any("full_model" in r for r in records) \
+        else []
+    cols = [*TABLE_COLUMNS, *full, *truth_keys]
     rows = []
     for r in records:
         row = {"file": Path(r["file"]).name, "theta_deg": r["inputs"]["theta_deg"],
@@ -53,7 +55,7 @@ def table_rows(records: list[dict]) -> tuple[list[str], list[dict]]:
                "max_depth_m": r["wetted_region"]["max_depth_m"],
                "width_m": r["wetted_region"]["width_m"],
                "uncertainty_method": r["uncertainty"]["method"]}
-        for k in TABLE_COLUMNS:
+        for k in (*TABLE_COLUMNS, *full):
             row.setdefault(k, r.get(k))
         for k in truth_keys:
             row[k] = r["metadata"].get(k)

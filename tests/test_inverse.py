@@ -422,3 +422,70 @@ def test_flat_noise_free_base_and_negative_seed_exit_2(tmp_path, capsys):
     assert "column b" in capsys.readouterr().err
     assert main(["infer", str(path), *common, "--seed", "-1"]) == 2
     assert "--seed" in capsys.readouterr().err
+
+
+# ---- the full-model correction (issue step 4) ---------------------------------------------
+FULL_RHEOLOGY = {"mu1": {"law": "jop", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0.279}, "N1": 0.1}
+
+
+@pytest.fixture(scope="module")
+def full_synthetic():
+    """A profile made by the full solver (N2 = -0.12, eps ~ 0.06, Fr ~ 2.7), small noise."""
+    from fvsolver.inverse_full import full_forward_profile
+
+    params = {"theta_deg": 26.0, "flux_kg_s": 0.08, "grain_diameter_m": 150e-6,
+              "particle_density_kg_m3": 2500.0, "volume_fraction": 0.6, "gravity_m_s2": 9.81}
+    y, s, b, truth = full_forward_profile(26.0, 0.08, 0.1, {**FULL_RHEOLOGY, "N2": -0.12},
+                                          grid=(32, 8))
+    rng = np.random.default_rng(7)
+    s_noisy = s + 2e-5 * rng.standard_normal(y.size)
+    return y, s_noisy, b, truth, params
+
+
+def test_full_model_correction_recovers_n2_of_a_full_solver_profile(full_synthetic):
+    from fvsolver.inverse import estimate
+    from fvsolver.inverse_full import full_model_fit
+
+    y, s, b, truth, params = full_synthetic
+    est = estimate(y, s, b, params, 0.1, name="full-synthetic")
+    rec = full_model_fit(y, s, b, params, FULL_RHEOLOGY, est, 0.1, grid=(32, 8))
+    assert rec["converged"]
+    assert abs(rec["N2"] - truth["N2"]) < 3 * rec["N2_std"]  # same grid as the data
+    # the shallow estimate is biased by the finite eps; the correction removes the bias
+    assert abs(est.N2 - truth["N2"]) > 5 * abs(rec["N2"] - truth["N2"])
+    assert rec["N2_shallow"] == est.N2 and rec["N2_difference"] == rec["N2"] - est.N2
+    assert rec["epsilon"] == pytest.approx(truth["epsilon"], rel=1e-3)
+    assert rec["rms_residual_m"] < 2 * 2e-5 + 1e-6  # down to the noise
+
+
+def test_full_model_correction_with_the_area_fitted(full_synthetic):
+    from fvsolver.inverse import estimate
+    from fvsolver.inverse_full import full_model_fit
+
+    y, s, b, truth, params = full_synthetic
+    est = estimate(y, s, b, params, 0.1, name="full-synthetic")
+    rec = full_model_fit(y, s, b, params, FULL_RHEOLOGY, est, 0.1, fit_area=True,
+                         grid=(32, 8))
+    assert abs(rec["N2"] - truth["N2"]) < 3 * rec["N2_std"]
+    # the data obey the same mu1 law, so the fitted area carries the measured flux
+    assert rec["flux_predicted_kg_s"] == pytest.approx(0.08, rel=5e-3)
+
+
+def test_full_model_option_on_the_command_line(tmp_path, capsys):
+    from fvsolver.cli import main
+
+    rh = tmp_path / "rheology.toml"
+    rh.write_text('[rheology]\nmu1 = { law = "jop", mu_s = 0.382, mu_2 = 0.643, I_0 = 0.279 }'
+                  '\nN1 = 0.1\n')
+    prof = ROOT / "cases" / "synthetic-profiles" / "synthetic_theta26.0_Q080gs.csv"
+    assert main(["infer", str(prof), "--N1", "0.1", "--bootstrap", "0", "--full-model",
+                 str(rh), "--out", str(tmp_path / "o")]) == 0
+    rec = json.loads((tmp_path / "o" / "inference.json").read_text())
+    fm = rec["full_model"]
+    assert fm["N2_shallow"] == rec["N2"] and math.isfinite(fm["N2"]) and fm["N2_std"] > 0
+    assert "full model" in capsys.readouterr().out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[rheology]\nN1 = 0.1\n")
+    assert main(["infer", str(prof), "--full-model", str(bad), "--out", str(tmp_path)]) == 2
+    assert "mu1" in capsys.readouterr().err
+    assert main(["infer", str(prof), "--fit-area", "--out", str(tmp_path)]) == 2

@@ -1,0 +1,226 @@
+"""The full-model correction of ``fvsolver infer`` (issue: inference, step 4).
+
+The shallow inference (:mod:`fvsolver.inverse`) reads N2 off the leading-order relation
+s_y = r b_y. At the measured eps and Fr the full solver's surface differs from that relation
+(docs/numerics.md section 12), so here N2 is fitted through the full solver instead:
+
+    minimise  sum_i (s_i - s_full(y_i; N2 [, A]))^2   over the wetted points i,
+
+where s_full is the surface of the full steady solution for the measured channel (the base
+profile, smoothed as a `table` channel), slope, flux, grains and rheology (mu1 and N1 from a
+rheology file, N2 constant and fitted), with the dimensional scales of (3.15)-(3.18), so eps
+and Fr are the measured ones. By default the flux is the measured one (flux control); with
+``fit_area`` the cross-section area is a second parameter (area control), which frees the
+fit from the flux-depth relation of the mu1 law, and the flux the full solver then carries
+is reported beside the measured one.
+
+The fit is Gauss-Newton on N2 (and A) with forward-difference sensitivities, each full solve
+started from the previous one. The uncertainty is linearised:
+std(N2) = sigma_s / sqrt(sum_i (d s_full/d N2)^2) with sigma_s the noise estimate of the
+shallow inference (for one parameter; the inverse normal matrix for two).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from .channel import Table
+from .errors import InputError, SolverError
+from .rheology import make_rheology
+from .scales import dimensional_scales, nondimensionalise
+
+GRID = (48, 12)  # ny, nsigma of the full solves
+
+
+def read_rheology(path: str | Path) -> dict:
+    """The ``[rheology]`` table of a TOML file (a case file or a file holding only it)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"cannot read a TOML rheology ({exc})", file=str(path),
+                         key="--full-model") from exc
+    table = data.get("rheology", data)
+    if "mu1" not in table:
+        raise InputError("needs a [rheology] table with mu1 (the law the full solver uses; N2 "
+                         "is fitted)", file=str(path), key="rheology.mu1")
+    return dict(table)
+
+
+class FullModel:
+    """The measured scene in the full solver's units; ``surface(n2, area)`` in metres."""
+
+    def __init__(self, y, b, params: dict, rheology: dict, n1: float | None, wet: slice,
+                 grid=GRID):
+        self.params = params
+        self.rheology_table = {k: v for k, v in rheology.items() if k != "N2"}
+        if n1 is not None:
+            self.rheology_table["N1"] = n1
+        # the base: the measured section around the flow, as a smoothed table
+        self.channel = Table(y, b, source="the base profile")
+        self.theta = math.radians(params["theta_deg"])
+        self.y, self.wet = y, wet
+        self.grid = grid
+        self.solves = 0
+        self._x = None
+        self.last = None
+
+    def _setup(self, n2: float):
+        rheo = make_rheology({**self.rheology_table, "N2": float(n2)})
+        i_char = rheo.characteristic_inertial_number(self.theta)
+        p = self.params
+        sc = dimensional_scales(self.channel, self.theta, i_char, p["flux_kg_s"],
+                                p["grain_diameter_m"], p["particle_density_kg_m3"],
+                                p["volume_fraction"], p.get("gravity_m_s2", 9.81))
+        return rheo, i_char, sc, nondimensionalise(self.channel, sc)
+
+    def surface(self, n2: float, area_m2: float | None = None) -> np.ndarray:
+        """The full solver's s(y) in metres at the profile's points (s = b where dry)."""
+        from .full import solve_full
+
+        rheo, i_char, sc, nd = self._setup(n2)
+        ny, n = self.grid
+        kw = {}
+        if area_m2 is not None:
+            kw = dict(control="area", area=area_m2 / (sc.H * sc.W))
+        try:
+            sol = solve_full(nd, rheo, self.theta, sc.epsilon, sc.froude, ny=ny, nsigma=n,
+                             I_char=i_char, tol=1e-9, x0=self._x, **kw)
+        except SolverError:
+            if self._x is None:
+                raise
+            sol = solve_full(nd, rheo, self.theta, sc.epsilon, sc.froude, ny=ny, nsigma=n,
+                             I_char=i_char, tol=1e-9, **kw)
+        self.solves += 1
+        self._x = sol.x
+        g, _ = sol.fields()
+        st = sol.state
+        # the surface between the contact lines, linear between the centres and to s = b
+        # at the contact lines
+        yn = np.concatenate([[st["yl"]], g.y, [st["yr"]]]) * sc.W
+        sn = (np.concatenate([[nd.b(st["yl"])], g.s, [nd.b(st["yr"])]]) * sc.H
+              + nd.b_ref)
+        s = self.channel.b(self.y).copy()
+        inside = (self.y > yn[0]) & (self.y < yn[-1])
+        s[inside] = np.maximum(np.interp(self.y[inside], yn, sn), s[inside])
+        self.last = {"scales": sc, "solution": sol, "i_char": i_char}
+        return s
+
+
+def full_model_fit(y, s, b, params: dict, rheology: dict, est, n1: float | None,
+                   fit_area: bool = False, grid=GRID, max_iter: int = 12) -> dict:
+    """Fit N2 (and the area) so that the full solver's surface matches s; the JSON record."""
+    wet = slice(est.i0, est.i1)
+    model = FullModel(y, b, params, rheology, n1, wet, grid)
+    sig = float(est.sigma_s)
+    n2 = float(est.N2)
+    area = float(np.trapezoid(np.maximum(s - b, 0.0), y)) if fit_area else None
+
+    def resid(p):
+        surf = model.surface(p[0], p[1] if fit_area else None)
+        return (s - surf)[wet]
+
+    x = np.array([n2, area]) if fit_area else np.array([n2])
+    steps = np.array([1e-3, 1e-3 * area]) if fit_area else np.array([1e-3])
+    r = resid(x)
+    cost = float(r @ r)
+    jac = None
+    converged = False
+    for _ in range(max_iter):
+        jac = np.empty((r.size, x.size))
+        for i in range(x.size):
+            xp = x.copy()
+            xp[i] += steps[i]
+            jac[:, i] = (resid(xp) - r) / steps[i]
+        # Gauss-Newton: r(x + dx) ~ r + J dx with J = dr/dx; minimise |r + J dx|
+        dx = -np.linalg.lstsq(jac, r, rcond=None)[0]
+        lam = 1.0
+        while True:
+            xn = x + lam * dx
+            try:
+                rn = resid(xn)
+            except (SolverError, InputError):
+                rn = None
+            if rn is not None and float(rn @ rn) <= cost:
+                break
+            lam *= 0.5
+            if lam < 1e-3:
+                rn = None
+                break
+        if rn is None:
+            break
+        scale = np.array([max(abs(x[0]), 1e-2)] + ([area] if fit_area else []))
+        done = bool(np.all(np.abs(lam * dx) <= 1e-4 * scale))
+        x, r, cost = xn, rn, float(rn @ rn)
+        if done:
+            converged = True
+            break
+    resid(x)  # leave the model at the optimum (for the report)
+    cov = sig**2 * np.linalg.inv(jac.T @ jac) if jac is not None else np.full((1, 1), np.nan)
+    sol = model.last["solution"]
+    sc = model.last["scales"]
+    rec = {
+        "N2": float(x[0]), "N2_std": float(math.sqrt(cov[0, 0])),
+        "N2_shallow": float(est.N2), "N2_difference": float(x[0] - est.N2),
+        "method": ("least squares of the full solver's surface against the measured one over "
+                   "the wetted points (Gauss-Newton, forward-difference sensitivities); std "
+                   "linearised with the noise sigma_s"),
+        "control": "area (fitted)" if fit_area else "flux (measured)",
+        "converged": converged,
+        "epsilon": sc.epsilon, "froude": sc.froude, "H_m": sc.H, "W_m": sc.W,
+        "grid": {"ny": grid[0], "nsigma": grid[1]},
+        "rms_residual_m": float(math.sqrt(cost / r.size)), "noise_sigma_s_m": sig,
+        "not_included": ("the discretisation error of the full solves (about 1e-3 in N2 "
+                         "between 32 x 8 and 48 x 12 grids at eps ~ 0.06), and the "
+                         "uncertainties of the mu1 law, N1, theta, Q, d, phi, rho_p"),
+        "full_solves": model.solves,
+        "rheology": {k: v for k, v in model.rheology_table.items()},
+        "contact_left_m": float(sol.y_left * sc.W), "contact_right_m": float(sol.y_right * sc.W),
+        "surface_ratio_fit": float(np.polyfit(sol.fields()[0].b, sol.fields()[0].s, 1)[0]),
+    }
+    if fit_area:
+        rec["area_m2"] = float(x[1])
+        rec["area_m2_std"] = float(math.sqrt(cov[1, 1]))
+        rec["flux_predicted_kg_s"] = float(sol.problem.flux(sol.x) * sc.flux)
+        rec["flux_measured_kg_s"] = float(params["flux_kg_s"])
+    return rec
+
+
+def full_forward_profile(theta_deg: float, flux_kg_s: float, radius_m: float, rheology: dict,
+                         *, grain_diameter_m: float = 150e-6,
+                         particle_density_kg_m3: float = 2500.0, volume_fraction: float = 0.6,
+                         gravity_m_s2: float = 9.81, y: np.ndarray | None = None,
+                         grid=GRID) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """Noise-free ``(y, s, b, truth)`` in metres made by the full solver (not the asymptotics)
+    for a dimensional parabolic channel b = y^2 / (2 R): synthetic data for the correction."""
+    from .channel import Parabola
+    from .full import solve_full
+
+    rheo = make_rheology(rheology)
+    theta = math.radians(theta_deg)
+    i_char = rheo.characteristic_inertial_number(theta)
+    channel = Parabola(radius_m)
+    sc = dimensional_scales(channel, theta, i_char, flux_kg_s, grain_diameter_m,
+                            particle_density_kg_m3, volume_fraction, gravity_m_s2)
+    nd = nondimensionalise(channel, sc)
+    sol = solve_full(nd, rheo, theta, sc.epsilon, sc.froude, ny=grid[0], nsigma=grid[1],
+                     I_char=i_char, tol=1e-10)
+    if y is None:
+        y = np.linspace(-0.04, 0.04, 801)
+    y = np.asarray(y, dtype=float)
+    b = channel.b(y)
+    g, _ = sol.fields()
+    st = sol.state
+    yn = np.concatenate([[st["yl"]], g.y, [st["yr"]]]) * sc.W
+    sn = np.concatenate([[nd.b(st["yl"])], g.s, [nd.b(st["yr"])]]) * sc.H + nd.b_ref
+    s = b.copy()
+    inside = (y > yn[0]) & (y < yn[-1])
+    s[inside] = np.maximum(np.interp(y[inside], yn, sn), b[inside])
+    truth = {"N2": float(rheo.N2(sol.asymptotic.I0)), "epsilon": sc.epsilon,
+             "froude": sc.froude, "H_m": sc.H, "W_m": sc.W,
+             "y_left_m": float(st["yl"] * sc.W), "y_right_m": float(st["yr"] * sc.W)}
+    return y, s, b, truth
