@@ -200,6 +200,7 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
                           {"iteration": exc.solution.iterations,
                            "residual": float(exc.solution.residual), "case": case.directory.name})
             saved = f"; the last good state is saved in {restart_path} (resume with --resume)"
+            saved = _peak_hint(case, prob, exc.solution.x) + saved
         raise SolverError(f"{exc}{saved}", solution=exc.solution) from exc
     checkpoint(sol.x, sol.iterations)
     grid, fields = sol.fields()
@@ -215,6 +216,24 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
         p = figure6(case, sol, grid, fields, out / "figures" / "full_vs_asymptotic.png")
         log(f"wrote {p}")
     return sol
+
+
+def _peak_hint(case: Case, prob, x) -> str:
+    """Why a run may have no steady state: the local I beyond the peak of mu1/C."""
+    from .rectilinear import _peak_of_mu_over_c
+
+    peak = _peak_of_mu_over_c(case.rheology)
+    if peak is None:
+        return ""
+    try:
+        i_max = float(np.max(prob.fields(x)[1]["inertial_number"]))
+    except (ValueError, FloatingPointError):
+        return ""
+    if i_max <= peak:
+        return ""
+    return (f"; the local inertial number reaches {i_max:.3g}, beyond I = {peak:.3g} where "
+            "mu1/C peaks (it grows without bound towards the free surface wherever u_y != 0), "
+            "so a steady state may not exist for these laws")
 
 
 def figure6(case: Case, sol, grid, fields, path: Path) -> Path:
