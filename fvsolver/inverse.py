@@ -461,6 +461,24 @@ def pointwise_gradients(y, s, b, est: Estimate) -> dict[str, np.ndarray]:
 
 
 # ---- forward model ------------------------------------------------------------------------
+def parabola_scene(theta_deg: float, flux_kg_s: float, radius_m: float, rheology: dict,
+                   grain_diameter_m: float, particle_density_kg_m3: float,
+                   volume_fraction: float, gravity_m_s2: float):
+    """(rheology, theta, I_char, channel, scales, dimensionless channel) of a dimensional
+    parabolic channel b = y^2 / (2 R): the set-up of the synthetic forward models."""
+    from .channel import Parabola
+    from .rheology import make_rheology
+    from .scales import dimensional_scales, nondimensionalise
+
+    rheo = make_rheology(rheology)
+    theta = math.radians(theta_deg)
+    i_char = rheo.characteristic_inertial_number(theta)
+    channel = Parabola(radius_m)
+    sc = dimensional_scales(channel, theta, i_char, flux_kg_s, grain_diameter_m,
+                            particle_density_kg_m3, volume_fraction, gravity_m_s2)
+    return rheo, theta, i_char, channel, sc, nondimensionalise(channel, sc)
+
+
 def forward_profile(theta_deg: float, flux_kg_s: float, radius_m: float, rheology: dict, *,
                     grain_diameter_m: float = 150e-6, particle_density_kg_m3: float = 2500.0,
                     volume_fraction: float = 0.6, gravity_m_s2: float = 9.81,
@@ -475,17 +493,10 @@ def forward_profile(theta_deg: float, flux_kg_s: float, radius_m: float, rheolog
     scales, the contact lines and S.
     """
     from .asymptotic import solve_asymptotic
-    from .channel import Parabola
-    from .rheology import make_rheology
-    from .scales import dimensional_scales, nondimensionalise
 
-    rheo = make_rheology(rheology)
-    theta = math.radians(theta_deg)
-    i_char = rheo.characteristic_inertial_number(theta)
-    channel = Parabola(radius_m)
-    sc = dimensional_scales(channel, theta, i_char, flux_kg_s, grain_diameter_m,
-                            particle_density_kg_m3, volume_fraction, gravity_m_s2)
-    nd = nondimensionalise(channel, sc)
+    rheo, theta, i_char, channel, sc, nd = parabola_scene(
+        theta_deg, flux_kg_s, radius_m, rheology, grain_diameter_m, particle_density_kg_m3,
+        volume_fraction, gravity_m_s2)
     asy = solve_asymptotic(nd, rheo, theta, sc.epsilon, i_char)
     if y is None:
         y = np.linspace(-0.04, 0.04, 801)

@@ -51,6 +51,19 @@ def read_rheology(path: str | Path) -> dict:
     return dict(table)
 
 
+def surface_in_metres(sol, nd, sc, y: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The full solution's surface at the points y (metres): linear between the column
+    centres and down to s = b at the contact lines; s = b where dry."""
+    g, _ = sol.fields()
+    st = sol.state
+    yn = np.concatenate([[st["yl"]], g.y, [st["yr"]]]) * sc.W
+    sn = np.concatenate([[nd.b(st["yl"])], g.s, [nd.b(st["yr"])]]) * sc.H + nd.b_ref
+    s = np.array(b, dtype=float)
+    inside = (y > yn[0]) & (y < yn[-1])
+    s[inside] = np.maximum(np.interp(y[inside], yn, sn), s[inside])
+    return s
+
+
 class FullModel:
     """The measured scene in the full solver's units; ``surface(n2, area)`` in metres."""
 
@@ -97,16 +110,7 @@ class FullModel:
                              I_char=i_char, tol=1e-9, **kw)
         self.solves += 1
         self._x = sol.x
-        g, _ = sol.fields()
-        st = sol.state
-        # the surface between the contact lines, linear between the centres and to s = b
-        # at the contact lines
-        yn = np.concatenate([[st["yl"]], g.y, [st["yr"]]]) * sc.W
-        sn = (np.concatenate([[nd.b(st["yl"])], g.s, [nd.b(st["yr"])]]) * sc.H
-              + nd.b_ref)
-        s = self.channel.b(self.y).copy()
-        inside = (self.y > yn[0]) & (self.y < yn[-1])
-        s[inside] = np.maximum(np.interp(self.y[inside], yn, sn), s[inside])
+        s = surface_in_metres(sol, nd, sc, self.y, self.channel.b(self.y))
         self.last = {"scales": sc, "solution": sol, "i_char": i_char}
         return s
 
@@ -197,29 +201,20 @@ def full_forward_profile(theta_deg: float, flux_kg_s: float, radius_m: float, rh
                          grid=GRID) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Noise-free ``(y, s, b, truth)`` in metres made by the full solver (not the asymptotics)
     for a dimensional parabolic channel b = y^2 / (2 R): synthetic data for the correction."""
-    from .channel import Parabola
     from .full import solve_full
+    from .inverse import parabola_scene
 
-    rheo = make_rheology(rheology)
-    theta = math.radians(theta_deg)
-    i_char = rheo.characteristic_inertial_number(theta)
-    channel = Parabola(radius_m)
-    sc = dimensional_scales(channel, theta, i_char, flux_kg_s, grain_diameter_m,
-                            particle_density_kg_m3, volume_fraction, gravity_m_s2)
-    nd = nondimensionalise(channel, sc)
+    rheo, theta, i_char, channel, sc, nd = parabola_scene(
+        theta_deg, flux_kg_s, radius_m, rheology, grain_diameter_m, particle_density_kg_m3,
+        volume_fraction, gravity_m_s2)
     sol = solve_full(nd, rheo, theta, sc.epsilon, sc.froude, ny=grid[0], nsigma=grid[1],
                      I_char=i_char, tol=1e-10)
     if y is None:
         y = np.linspace(-0.04, 0.04, 801)
     y = np.asarray(y, dtype=float)
     b = channel.b(y)
-    g, _ = sol.fields()
+    s = surface_in_metres(sol, nd, sc, y, b)
     st = sol.state
-    yn = np.concatenate([[st["yl"]], g.y, [st["yr"]]]) * sc.W
-    sn = np.concatenate([[nd.b(st["yl"])], g.s, [nd.b(st["yr"])]]) * sc.H + nd.b_ref
-    s = b.copy()
-    inside = (y > yn[0]) & (y < yn[-1])
-    s[inside] = np.maximum(np.interp(y[inside], yn, sn), b[inside])
     truth = {"N2": float(rheo.N2(sol.asymptotic.I0)), "epsilon": sc.epsilon,
              "froude": sc.froude, "H_m": sc.H, "W_m": sc.W,
              "y_left_m": float(st["yl"] * sc.W), "y_right_m": float(st["yr"] * sc.W)}
