@@ -12,6 +12,8 @@ import itertools
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import numpy as np
+
 from .atomic import atomic_write
 from .case import load_case, parse_override
 from .errors import InputError
@@ -66,15 +68,43 @@ def run_one(case_dir: str, overrides: list[str], out: str) -> dict:
         row = {k: v for k, v in sol.summary().items() if k in RESULT_KEYS}
         row.update(epsilon=case.epsilon, froude=case.froude)
         if case.method == "full":
-            run_full(case, out_path, log)
+            full = run_full(case, out_path, log)
             from .netcdf import read
 
             attrs = read(out_path / "solution.nc")[1]
             row.update(full_iterations=int(attrs["iterations"]),
-                       full_residual=float(attrs["residual"]))
+                       full_residual=float(attrs["residual"]),
+                       full_wall_time_s=float(attrs["wall_time_s"]))
+            if full is not None:  # a bounded channel: the comparison with section 4
+                row.update(comparison(full, sol))
         return row
     finally:
         log.close()
+
+
+def comparison(full, asym) -> dict:
+    """Scalars comparing a full solution with the asymptotic one (a sweep row's columns)."""
+    from .pipeline import differences
+    from .plotting import streamfunction
+
+    grid, fields = full.fields()
+    _, scalars = differences(grid, fields, asym)
+    st = full.state
+    eps = asym.epsilon
+    psi = streamfunction(grid.z, fields["v"]) / eps
+    ny = grid.y.size
+    ga = asym.grid_at(asym.y_left + asym.width * (np.arange(ny) + 0.5) / ny, grid.sigma)
+    right = slice(ny // 2, ny)
+    psi_a = asym.psi(np.broadcast_to(ga.y, ga.z.shape), ga.z)
+    out = {f"full_{k}": v for k, v in scalars.items()}
+    out.update(full_width=float(st["yr"] - st["yl"]), full_y_left=float(st["yl"]),
+               full_y_right=float(st["yr"]),
+               full_surface_ratio_fit=float(np.polyfit(grid.b, grid.s, 1)[0]),
+               full_psi_over_eps_max_right=float(psi[:, right].max()),
+               full_psi_over_eps_min_right=float(psi[:, right].min()),
+               asymptotic_psi1_max_right=float(psi_a[:, right].max()),
+               asymptotic_psi1_min_right=float(psi_a[:, right].min()))
+    return out
 
 
 def sweep(case_dir: str, varies: list[str], base_overrides: list[str], out: str | None,

@@ -41,3 +41,25 @@ def test_sweep_rejects_a_bad_value_before_running(tmp_path, capsys):
     assert main(["sweep", str(d), "--vary", "flow.theta_deg=29.0,95.0"]) == 2
     assert "flow.theta_deg" in capsys.readouterr().err
     assert not (d / "output" / "sweep").exists()
+
+
+def test_sweep_with_the_full_solver_compares_with_the_asymptotics(tmp_path):
+    from fvsolver import netcdf
+
+    d = make_case(tmp_path)
+    assert main(["sweep", str(d), "--set", "solver.method=\"full\"",
+                 "--vary", "flow.epsilon=0.01,0.09"]) == 0
+    table = d / "output" / "sweep" / "sweep.csv"
+    rows = list(csv.DictReader(table.open()))
+    assert len(rows) == 2
+    for r in rows:
+        full, attrs = netcdf.read(table.parent / r["run"] / "solution.nc")
+        assert float(r["full_width"]) == pytest.approx(attrs["width"])
+        assert float(r["full_surface_ratio_fit"]) == pytest.approx(attrs["surface_ratio_fit"])
+        assert float(r["full_residual"]) <= 1e-8
+    small, large = rows
+    # the full solution approaches the asymptotic one as eps -> 0
+    assert (float(small["full_rms_relative_difference_u"])
+            < float(large["full_rms_relative_difference_u"]) / 5)
+    assert abs(float(small["full_psi_over_eps_max_right"])
+               / float(small["asymptotic_psi1_max_right"]) - 1) < 0.1
