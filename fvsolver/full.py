@@ -759,6 +759,52 @@ def _solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=No
     return out
 
 
+#: the easy end of a continuation path: eps at most this, Fr = 0
+CONTINUATION_EPS = 0.02
+
+
+def _solve_continued(make, eps, fr, x0, half, easy_start, record, **kw) -> FullSolution:
+    """Solve the problem make(eps, fr) from x0; if that fails, by natural continuation in
+    (eps, Fr) from (min(eps, CONTINUATION_EPS), 0), started from the asymptotic solution
+    there, with the step halved on failure and doubled on success. ``record`` receives the
+    (eps, Fr) points passed. A path that stalls raises SolverError saying where."""
+    final = {k: v for k, v in kw.items() if k in ("on_good_state", "callback")}
+    base = {k: v for k, v in kw.items() if k not in final}
+    try:
+        return _solve_level(make(eps, fr), x0, half, **base, **final)
+    except SolverError as first:
+        eps0 = min(eps, CONTINUATION_EPS)
+        if eps0 == eps and fr == 0.0:
+            raise
+        try:
+            sol = _solve_level(make(eps0, 0.0), easy_start(eps0), half, **base)
+        except SolverError:
+            raise first from None
+        lam, dl, x = 0.0, 0.25, sol.x
+        record.append((eps0, 0.0))
+        while lam < 1.0:
+            step = min(dl, 1.0 - lam)
+            l2 = lam + step
+            e2, f2 = eps0 + l2 * (eps - eps0), l2 * fr
+            try:
+                sol = _solve_level(make(e2, f2), x, half, **base, **(final if l2 == 1.0
+                                                                     else {}))
+            except SolverError:
+                dl = step / 2
+                if dl < 1.0 / 256:
+                    e1, f1 = eps0 + lam * (eps - eps0), lam * fr
+                    last = FullSolution(make(eps, fr), x, 0, float("nan"), {}, [], 0.0)
+                    raise SolverError(
+                        f"{first}; continuation from (eps, Fr) = ({eps0:g}, 0) reached "
+                        f"({e1:.4g}, {f1:.4g}) but no further: the steady branch may turn "
+                        "back there (no steady state nearby)", solution=last) from None
+                continue
+            lam, x = l2, sol.x
+            record.append((e2, f2))
+            dl = 2 * step
+        return sol
+
+
 def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: float,
                froude: float = 0.0, ny: int = 32, nsigma: int = 16, I_char: float | None = None,
                delta: float = 1e-6, tol: float = 1e-8, max_iter: int = 100,
@@ -783,23 +829,31 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     if symmetry is None:
         symmetry = bool(channel.symmetric)
 
-    def problem(nyy, nn):
-        return FullProblem(channel, rheology, theta, epsilon, froude, I_char, nn, nyy, delta,
+    def problem(nyy, nn, eps=epsilon, fr=froude):
+        return FullProblem(channel, rheology, theta, eps, fr, I_char, nn, nyy, delta,
                            control, area)
 
     def half(nyy):
         return symmetry and nyy % 2 == 0
 
+    def easy_start(nyy, nn, eps):
+        a = asym if eps == epsilon else solve_asymptotic(channel, rheology, theta, eps, I_char)
+        return initial_state(problem(nyy, nn, eps, 0.0), a)
+
     prob = problem(ny, nsigma)
     levels = grid_sequence(ny, nsigma) if (sequence and x0 is None) else [(ny, nsigma)]
     coarse_steps = []
     kw = dict(tol=tol, max_iter=max_iter, krylov=krylov)
+    continued = []
     if x0 is None:
         x0 = initial_state(problem(*levels[0]), asym)
         for nyy, nn in levels[:-1]:
             pc = problem(nyy, nn)
             try:
-                sc = _solve_level(pc, x0, half(nyy), dtau0=dtau0, **kw)
+                sc = _solve_continued(lambda e, f, a=nyy, b=nn: problem(a, b, e, f),
+                                      epsilon, froude, x0, half(nyy),
+                                      lambda e, a=nyy, b=nn: easy_start(a, b, e), continued,
+                                      dtau0=dtau0, **kw)
             except SolverError as exc:  # keep the last good state, on the requested grid
                 last = None
                 if exc.solution is not None:
@@ -812,8 +866,11 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
             nxt = levels[levels.index((nyy, nn)) + 1]
             x0 = prolong(pc, sc.x, problem(*nxt))
             dtau0 = max(dtau0, 1e3)  # a close start: (nearly) Newton steps from the outset
-    sol = _solve_level(prob, x0, half(ny), on_good_state=on_good_state, dtau0=dtau0,
-                       callback=callback, **kw)
+    sol = _solve_continued(lambda e, f: problem(ny, nsigma, e, f), epsilon, froude, x0,
+                           half(ny), lambda e: easy_start(ny, nsigma, e), continued,
+                           on_good_state=on_good_state, dtau0=dtau0, callback=callback, **kw)
+    if continued:
+        sol.counts["continuation"] = continued
     sol.asymptotic = asym
     sol.counts["coarse_grids"] = coarse_steps
     sol.wall_time_s = time.perf_counter() - t0

@@ -10,6 +10,7 @@ import pytest
 from fvsolver.asymptotic import solve_asymptotic
 from fvsolver.channel import Parabola, Polynomial
 from fvsolver.column import solve_column
+from fvsolver.errors import SolverError
 from fvsolver.full import FullProblem, initial_state, pseudo_time, solve_full
 from fvsolver.full_reference import reference_residual
 from fvsolver.rheology import make_rheology
@@ -281,3 +282,30 @@ def test_half_problem_jacobian_equals_dense_finite_differences(rng):
     f = half.unpack(xh)
     np.testing.assert_array_equal(f["u"], f["u"][:, ::-1])
     np.testing.assert_array_equal(f["v"], -f["v"][:, ::-1])
+
+
+def test_continuation_in_eps_reaches_a_case_the_direct_start_cannot():
+    """eps = 0.3, N2 > 0: the asymptotic start is too far; continuation from eps = 0.02."""
+    rh = _rheology(0.1, 0.1)
+    with pytest.raises(SolverError):
+        solve_full(Parabola(), rh, THETA, 0.3, ny=32, nsigma=8, sequence=False, dtau0=1e3,
+                   max_iter=30, x0=initial_state(
+                       FullProblem(Parabola(), rh, THETA, 0.3, 0.0,
+                                   rh.characteristic_inertial_number(THETA), 8, 32),
+                       solve_asymptotic(Parabola(), rh, THETA, 0.3)))
+    sol = solve_full(Parabola(), rh, THETA, 0.3, ny=32, nsigma=8)
+    assert sol.counts.get("continuation")  # it needed the path ...
+    assert sol.counts["continuation"][-1] == (0.3, 0.0)
+    assert max(sol.norms.values()) <= 1e-8  # ... and converged at the target
+
+
+def test_a_turning_point_in_the_froude_number_is_reported_clearly():
+    """The reference scene has no steady state near its branch beyond Fr ~ 3.6."""
+    with pytest.raises(SolverError) as info:
+        solve_full(Parabola(), _rheology(), THETA, 0.09, froude=5.0, ny=16, nsigma=4)
+    msg = str(info.value)
+    assert "continuation" in msg and "no further" in msg
+    assert info.value.solution is not None and np.all(np.isfinite(info.value.solution.x))
+    # below the turning point it converges
+    sol = solve_full(Parabola(), _rheology(), THETA, 0.09, froude=3.0, ny=16, nsigma=4)
+    assert max(sol.norms.values()) <= 1e-8
