@@ -31,8 +31,6 @@ from .errors import InputError, SolverError
 from .kernels import full as kfull
 from .rheology import Rheology
 
-#: names of the residual blocks, in the order of the residual vector
-BLOCKS = ("x-momentum", "y-momentum", "z-momentum", "continuity", "surface", "contact lines")
 #: offsets (k_row - k_col, j_row - j_col) through which each unknown reaches the residual
 #: rows (min, max in k; min, max in j), measured from a dense finite-difference Jacobian
 #: on a 10 x 14 grid with every term on (N1, N2, Fr != 0, asymmetric base); they fix the
@@ -61,7 +59,6 @@ class FullProblem:
     #: optional source terms {"x", "y", "z"} added to the momentum residuals (manufactured
     #: solutions); arrays shaped like the residual blocks
     sources: dict | None = None
-    sizes: dict = field(init=False)
 
     def __post_init__(self):
         n, ny = self.nsigma, self.ny
@@ -82,7 +79,6 @@ class FullProblem:
             self.offsets[name] = (off, off + size)
             off += size
         self.size = off
-        self.sizes = {k: b - a for k, (a, b) in self.offsets.items()}
         self.laws = self.rheology.kernel_args()
         self.has_n1 = not self.rheology.N1.is_zero
         self.tan_theta = math.tan(self.theta)
