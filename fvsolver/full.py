@@ -10,7 +10,8 @@ pseudo-time stepping (pseudo-transient continuation, Kelley & Keyes 1998): each 
 M = 1 on the momentum rows (u, v, w) and 0 on continuity, the top pressure rows, the contact
 lines and the flux constraint, so continuity and the kinematic condition hold exactly at
 every pseudo-time step (the coupled solve is the projection). dtau grows by switched
-evolution relaxation (dtau <- dtau |R_old| / |R_new|) until the step is a Newton step. The
+evolution relaxation (dtau <- dtau max(|R_old| / |R_new|, 2), |R| the RMS residual) until
+the step is a Newton step. The
 Jacobian dR/dx is assembled by coloured finite differences of the kernel (one residual per
 colour) and factorised by scipy's sparse LU. The fixed point does not depend on dtau.
 """
@@ -498,6 +499,8 @@ class FullSolution:
     wall_time_s: float
     asymptotic: Asymptotic | None = None
     counts: dict = field(default_factory=dict)
+    #: what the state is when it is not the steady state of ``problem`` (a failed run)
+    note: str = ""
 
     @property
     def state(self) -> dict:
@@ -519,7 +522,8 @@ class _Linear:
     """Linear solves for the implicit steps: a fresh Jacobian and its sparse LU (direct), or
     GMRES on the exact (finite-difference) Jacobian action, preconditioned by the last LU
     (Jacobian-free Newton-Krylov, Knoll & Keyes 2004). The LU is rebuilt only when GMRES
-    needs more than ``max_krylov`` iterations or a step is rejected."""
+    ends above the relative residual ``accept`` after ``max_krylov`` iterations, or a step
+    is rejected."""
 
     def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 30,
                  rtol: float = 1e-4, accept: float = 0.1):
@@ -538,7 +542,10 @@ class _Linear:
 
     def _factor(self, dtau):
         a = (sp.diags(self.mass / dtau) - self.jac).tocsc()
-        self.lu = spla.splu(a)
+        try:
+            self.lu = spla.splu(a)
+        except RuntimeError:  # exactly singular at this dtau: the step is rejected
+            self.lu = None
         self.dtau = dtau
         self.factorisations += 1
 
@@ -547,7 +554,9 @@ class _Linear:
         if self.fresh:
             if dtau != self.dtau:
                 self._factor(dtau)
-            return self.lu.solve(r)
+            return None if self.lu is None else self.lu.solve(r)
+        if self.lu is None:
+            return None
         prob, mass = self.prob, self.mass
         xnorm = float(np.linalg.norm(x))
 
@@ -590,6 +599,9 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
     t0 = time.perf_counter()
     x = x0.copy()
     mass = prob.mass()
+    if not _admissible(prob, x):
+        raise SolverError("the initial state is not admissible (non-finite values, contact "
+                          "lines out of order, or a column of zero or negative depth)")
     r = prob.residual(x)
     if not np.all(np.isfinite(r)):
         raise SolverError("the initial state gives a non-finite residual")
@@ -607,10 +619,7 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
         # Jacobian, then with dtau cut
         rejected = False
         for _ in range(20):
-            try:
-                dx = lin.solve(x, r, dtau)
-            except RuntimeError:  # singular at this dtau: a shorter step is better posed
-                dx = None
+            dx = lin.solve(x, r, dtau)  # None: singular, or GMRES did not converge
             if dx is None and not lin.fresh:  # GMRES did not converge: a fresh Jacobian
                 lin.refresh(x, r, dtau)
                 continue
@@ -631,7 +640,7 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
             raise SolverError(
                 f"pseudo-time step {it}: no step reduces the residual (dtau down to "
                 f"{dtau:.3g}); worst residual {worst[0]} = {worst[1]:.3e}",
-                solution=FullSolution(prob, x, it, norm, prob.residual_norms(x), history,
+                solution=FullSolution(prob, x, it - 1, norm, prob.residual_norms(x), history,
                                       time.perf_counter() - t0))
         lin.fresh = False
         nn = float(np.max(np.abs(rn)))
@@ -759,44 +768,58 @@ def _solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=No
 CONTINUATION_EPS = 0.02
 
 
-def _solve_continued(make, eps, fr, x0, half, easy_start, record, **kw) -> FullSolution:
-    """Solve the problem make(eps, fr) from x0; if that fails, by natural continuation in
-    (eps, Fr) from (min(eps, CONTINUATION_EPS), 0), started from the asymptotic solution
-    there, with the step halved on failure and doubled on success. ``record`` receives the
-    (eps, Fr) points passed. A path that stalls raises SolverError saying where."""
+def _solve_continued(make, target: tuple, x0, half, easy_start, record, **kw) -> FullSolution:
+    """Solve make(eps, Fr, area) at ``target`` from x0 (area None: flux control); if that
+    fails, by natural continuation from (min(eps, CONTINUATION_EPS), 0, flux control),
+    started from the asymptotic solution there, along a straight path to the target (the
+    area, if controlled, from the area of that first solution), the step halved on failure
+    and doubled on success. ``record`` receives the (eps, Fr) points passed. A path that
+    stalls raises SolverError saying where; its solution is the last state reached, with
+    its parameters in ``note``."""
     final = {k: v for k, v in kw.items() if k in ("on_good_state", "callback")}
     base = {k: v for k, v in kw.items() if k not in final}
+    eps, fr, area = target
     try:
-        return _solve_level(make(eps, fr), x0, half, **base, **final)
+        return _solve_level(make(eps, fr, area), x0, half, **base, **final)
     except SolverError as first:
         eps0 = min(eps, CONTINUATION_EPS)
-        if eps0 == eps and fr == 0.0:
+        if eps0 == eps and fr == 0.0 and area is None:
             raise
         try:
-            sol = _solve_level(make(eps0, 0.0), easy_start(eps0), half, **base)
+            sol = _solve_level(make(eps0, 0.0, None), easy_start(eps0), half, **base)
         except SolverError:
             raise first from None
+        a0 = sol.problem.area_of(sol.x) if area is not None else None
+
+        def at(lam):
+            a = None if area is None else a0 + lam * (area - a0)
+            return eps0 + lam * (eps - eps0), lam * fr, a
+
         lam, dl, x = 0.0, 0.25, sol.x
         record.append((eps0, 0.0))
         while lam < 1.0:
             step = min(dl, 1.0 - lam)
             l2 = lam + step
-            e2, f2 = eps0 + l2 * (eps - eps0), l2 * fr
             try:
-                sol = _solve_level(make(e2, f2), x, half, **base, **(final if l2 == 1.0
-                                                                     else {}))
+                sol = _solve_level(make(*at(l2)), x, half, **base,
+                                   **(final if l2 == 1.0 else {}))
             except SolverError:
                 dl = step / 2
                 if dl < 1.0 / 256:
-                    e1, f1 = eps0 + lam * (eps - eps0), lam * fr
-                    last = FullSolution(make(eps, fr), x, 0, float("nan"), {}, [], 0.0)
+                    e1, f1, a1 = at(lam)
+                    p1 = make(e1, f1, a1)
+                    where = f"(eps, Fr) = ({e1:.4g}, {f1:.4g})" + (
+                        "" if a1 is None else f", area {a1:.4g}")
+                    last = FullSolution(p1, x, 0, float(np.max(np.abs(p1.residual(x)))),
+                                        p1.residual_norms(x), [], 0.0,
+                                        note=f"steady state of the continuation at {where}")
                     raise SolverError(
                         f"{first}; continuation from (eps, Fr) = ({eps0:g}, 0) reached "
-                        f"({e1:.4g}, {f1:.4g}) but no further: the steady branch may turn "
-                        "back there (no steady state nearby)", solution=last) from None
+                        f"{where} but no further: the steady branch may turn back there (no "
+                        "steady state nearby)", solution=last) from None
                 continue
             lam, x = l2, sol.x
-            record.append((e2, f2))
+            record.append(at(l2)[:2])
             dl = 2 * step
         return sol
 
@@ -825,9 +848,12 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     if symmetry is None:
         symmetry = bool(channel.symmetric)
 
-    def problem(nyy, nn, eps=epsilon, fr=froude):
-        return FullProblem(channel, rheology, theta, eps, fr, I_char, nn, nyy, delta,
-                           control, area)
+    def problem(nyy, nn, eps=epsilon, fr=froude, a="target"):
+        if a == "target":
+            ctrl, a = control, area
+        else:
+            ctrl = "flux" if a is None else "area"
+        return FullProblem(channel, rheology, theta, eps, fr, I_char, nn, nyy, delta, ctrl, a)
 
     def half(nyy):
         return symmetry and nyy % 2 == 0
@@ -841,13 +867,14 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     coarse_steps = []
     kw = dict(tol=tol, max_iter=max_iter, krylov=krylov)
     continued = []
+    target = (epsilon, froude, area if control == "area" else None)
     if x0 is None:
         x0 = initial_state(problem(*levels[0]), asym)
         for nyy, nn in levels[:-1]:
             pc = problem(nyy, nn)
             try:
-                sc = _solve_continued(lambda e, f, a=nyy, b=nn: problem(a, b, e, f),
-                                      epsilon, froude, x0, half(nyy),
+                sc = _solve_continued(lambda e, f, ar, a=nyy, b=nn: problem(a, b, e, f, ar),
+                                      target, x0, half(nyy),
                                       lambda e, a=nyy, b=nn: easy_start(a, b, e), continued,
                                       dtau0=dtau0, **kw)
             except SolverError as exc:  # keep the last good state, on the requested grid
@@ -862,7 +889,7 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
             nxt = levels[levels.index((nyy, nn)) + 1]
             x0 = prolong(pc, sc.x, problem(*nxt))
             dtau0 = max(dtau0, 1e3)  # a close start: (nearly) Newton steps from the outset
-    sol = _solve_continued(lambda e, f: problem(ny, nsigma, e, f), epsilon, froude, x0,
+    sol = _solve_continued(lambda e, f, ar: problem(ny, nsigma, e, f, ar), target, x0,
                            half(ny), lambda e: easy_start(ny, nsigma, e), continued,
                            on_good_state=on_good_state, dtau0=dtau0, callback=callback, **kw)
     if continued:

@@ -682,8 +682,13 @@ def main_infer(args) -> int:
         if rheology is not None:
             from .inverse_full import full_model_fit
 
-            rec["full_model"] = full_model_fit(prof.y, prof.s, prof.b, prof.params, rheology,
-                                               est, n1, fit_area=args.fit_area)
+            try:
+                rec["full_model"] = full_model_fit(prof.y, prof.s, prof.b, prof.params,
+                                                   rheology, est, n1, fit_area=args.fit_area)
+            except InputError as exc:  # e.g. mu1 of the rheology file never reaches tan(theta)
+                raise InputError(f"{prof.path}: the full-model fit with this rheology: "
+                                 f"{exc.message}", file=args.full_model,
+                                 key="rheology.mu1") from exc
             rec["N2_full_model"] = rec["full_model"]["N2"]
             rec["N2_full_model_std"] = rec["full_model"]["N2_std"]
         rec["outputs"] = {"json": f"{stem}.json", "figure": f"{stem}.png"}
@@ -702,6 +707,10 @@ def main_infer(args) -> int:
                   f"N2 = {fm['N2']:.4g} ± {fm['N2_std']:.2g} (shallow {fm['N2_shallow']:.4g}, "
                   f"difference {fm['N2_difference']:+.3g}), rms misfit "
                   f"{fm['rms_residual_m']:.2g} m, {fm['full_solves']} full solves")
+            if not fm["converged"]:
+                print("  warning: the full-model fit stopped before its step criterion (the "
+                      "line search found no lower misfit; usually the noise floor): "
+                      "\"converged\": false in the JSON")
     if not single:
         write_table(out / "inference_table.csv", records)
         figure_summary(out / "inference_summary.png", records)

@@ -45,7 +45,7 @@ def read_rheology(path: str | Path) -> dict:
         raise InputError(f"cannot read a TOML rheology ({exc})", file=str(path),
                          key="--full-model") from exc
     table = data.get("rheology", data)
-    if "mu1" not in table:
+    if not isinstance(table, dict) or "mu1" not in table:
         raise InputError("needs a [rheology] table with mu1 (the law the full solver uses; N2 "
                          "is fitted)", file=str(path), key="rheology.mu1")
     return dict(table)

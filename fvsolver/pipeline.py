@@ -174,11 +174,16 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
                        case.I_char, case.nsigma, case.ny, solver["regularisation"],
                        solver["control"], solver.get("area"))
     restart_path = out / "restart.nc"
+    stale = out / "solution.nc"
+    if stale.exists():  # a failed run must not leave an earlier solution beside it
+        stale.unlink()
+        log(f"removed the previous {stale}")
     x0 = None
     if resume:
         x0, rattrs = read_restart(restart_path, prob)
+        note = f"; {rattrs['note']}" if "note" in rattrs else ""
         log(f"resuming from {restart_path} (step {rattrs.get('iteration', '?')}, residual "
-            f"{float(rattrs.get('residual', float('nan'))):.3e})")
+            f"{float(rattrs.get('residual', float('nan'))):.3e}{note})")
     log(f"full: {case.nsigma} x {case.ny} (nsigma x ny), tolerance {tol:g}")
 
     def checkpoint(x, it):
@@ -196,9 +201,11 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
     except SolverError as exc:
         saved = ""
         if exc.solution is not None and np.all(np.isfinite(exc.solution.x)):
+            extra = {"note": exc.solution.note} if exc.solution.note else {}
             write_restart(restart_path, prob, exc.solution.x,
                           {"iteration": exc.solution.iterations,
-                           "residual": float(exc.solution.residual), "case": case.directory.name})
+                           "residual": float(np.max(np.abs(prob.residual(exc.solution.x)))),
+                           "case": case.directory.name, **extra})
             saved = f"; the last good state is saved in {restart_path} (resume with --resume)"
             saved = _peak_hint(case, prob, exc.solution.x) + saved
         raise SolverError(f"{exc}{saved}", solution=exc.solution) from exc
@@ -236,14 +243,36 @@ def _peak_hint(case: Case, prob, x) -> str:
             "so a steady state may not exist for these laws")
 
 
+def _to_the_boundaries(case: Case, sol, grid, fields):
+    """Cell-centre fields extended to the base, the surface and the contact lines (for the
+    figure): no slip and p = 0 at the contact lines and on the surface, u, v, w = 0 and p
+    extrapolated on the base, u, v, w extrapolated to the surface."""
+    st = sol.state
+    ch = case.channel
+    y = np.concatenate([[st["yl"]], grid.y, [st["yr"]]])
+    b = np.concatenate([[ch.b(st["yl"])], grid.b, [ch.b(st["yr"])]])
+    s = np.concatenate([[b[0]], grid.s, [b[-1]]])
+    sigma = np.concatenate([[0.0], grid.sigma, [1.0]])
+    out = {}
+    for k, f in fields.items():
+        top = 1.5 * f[-1] - 0.5 * f[-2]
+        base = 1.5 * f[0] - 0.5 * f[1] if k == "p" else np.zeros_like(f[0])
+        if k == "p":
+            top = np.zeros_like(f[-1])
+        g = np.vstack([base, f, top])
+        out[k] = np.hstack([np.zeros((g.shape[0], 1)), g, np.zeros((g.shape[0], 1))])
+    z = b[None, :] + sigma[:, None] * (s - b)[None, :]
+    return y, z, b, s, out
+
+
 def figure6(case: Case, sol, grid, fields, path: Path) -> Path:
     a = sol.asymptotic
     ag, af = a.fields_at(a.grid_at(np.linspace(a.y_left, a.y_right, 241),
                                    np.linspace(0.0, 1.0, 61)))
     title = case.title or case.directory.name
-    return plotting.figure_full_vs_asymptotic(
-        path, (grid.y, grid.z, grid.b, grid.s, fields), (ag.y, ag.z, ag.b, ag.s, af),
-        case.epsilon, title)
+    full = _to_the_boundaries(case, sol, grid, {k: fields[k] for k in ("u", "v", "w", "p")})
+    return plotting.figure_full_vs_asymptotic(path, full, (ag.y, ag.z, ag.b, ag.s, af),
+                                              case.epsilon, title)
 
 
 def differences(sol_grid, full_fields, asym: Asymptotic) -> tuple[dict, dict]:
@@ -257,8 +286,8 @@ def differences(sol_grid, full_fields, asym: Asymptotic) -> tuple[dict, dict]:
     scalars = {}
     for k in ("u", "v", "w", "p"):
         ref = float(np.sqrt(np.mean(fa[k] ** 2)))
-        scalars[f"rms_relative_difference_{k}"] = (
-            float(np.sqrt(np.mean(diff[k] ** 2))) / ref if ref > 0 else float("nan"))
+        if ref > 0:  # (v and w of the flat bed are zero in both: nothing to compare)
+            scalars[f"rms_relative_difference_{k}"] = float(np.sqrt(np.mean(diff[k] ** 2))) / ref
     return diff, scalars
 
 

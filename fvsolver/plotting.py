@@ -14,6 +14,7 @@ import numpy as np  # noqa: E402
 from .atomic import atomic_write  # noqa: E402
 
 SURFACE = dict(color="tab:red", lw=1.5)
+BASE = dict(color="saddlebrown", lw=1.5)
 
 
 def save(fig, path: Path) -> Path:
@@ -23,7 +24,6 @@ def save(fig, path: Path) -> Path:
                             binary=True)
     finally:
         plt.close(fig)
-BASE = dict(color="saddlebrown", lw=1.5)
 
 
 def _lines(ax, y, b, s):

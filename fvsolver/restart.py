@@ -65,10 +65,21 @@ def read_restart(path: Path, prob: FullProblem) -> tuple[np.ndarray, dict]:
             data = {k: np.array(ds[k][:], dtype=float) for k in ("u", "v", "w", "p", "s")}
             yl = float(ds["y_left"][...])
             yr = float(ds["y_right"][...])
-    except (OSError, KeyError, AttributeError) as exc:
-        raise InputError(f"unreadable checkpoint ({exc})", file=str(path),
+    except InputError:
+        raise
+    except (OSError, KeyError, AttributeError, IndexError, ValueError, TypeError) as exc:
+        raise InputError(f"not a readable fvsolver checkpoint ({exc})", file=str(path),
                          key="--resume") from exc
+    for name, arr in data.items():
+        if arr.shape != prob.shapes[name]:
+            raise InputError(f"variable {name} has shape {arr.shape}, the grid needs "
+                             f"{prob.shapes[name]}", file=str(path), key="--resume")
     x = prob.pack(data["u"], data["v"], data["w"], data["p"], data["s"], yl, yr)
     if not np.all(np.isfinite(x)):
         raise InputError("the checkpoint holds NaN or Inf", file=str(path), key="--resume")
+    from .full import _admissible
+
+    if not _admissible(prob, x):
+        raise InputError("the checkpoint is not a usable state (contact lines out of order or "
+                         "a column of zero or negative depth)", file=str(path), key="--resume")
     return x, attrs

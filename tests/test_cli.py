@@ -382,3 +382,55 @@ def test_errors_found_while_solving_name_the_file(tmp_path, capsys):
     assert main(["asymptotic", str(d), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "case.toml" in err and "channel" in err and "overflow" in err
+
+
+def test_resume_refuses_malformed_checkpoints(tmp_path, capsys):
+    import netCDF4
+
+    d = _full_case(tmp_path)
+    assert main(["run", str(d), "--quiet"]) == 0
+    path = d / "output" / "restart.nc"
+    good = path.read_bytes()
+    with netCDF4.Dataset(path, "a") as ds:  # a state of zero depth
+        ds["s"][:] = -1.0
+    assert main(["run", str(d), "--resume", "--quiet"]) == 2
+    assert "usable state" in capsys.readouterr().err
+    path.write_bytes(good)
+    with netCDF4.Dataset(path, "a") as ds:  # the right grid attributes, no variables
+        ds.renameVariable("u", "not_u")
+    assert main(["run", str(d), "--resume", "--quiet"]) == 2
+    assert "restart.nc" in capsys.readouterr().err
+    path.write_text("not netCDF at all")
+    assert main(["run", str(d), "--resume", "--quiet"]) == 2
+
+
+def test_area_far_from_the_flux_controlled_one_is_reached_by_continuation(tmp_path):
+    d = _full_case(tmp_path, "area", '\ncontrol = "area"\narea = 2.0')
+    assert main(["run", str(d), "--quiet"]) == 0
+    _, attrs = netcdf.read(d / "output" / "solution.nc")
+    assert attrs["area"] == pytest.approx(2.0, abs=1e-10)
+    assert attrs["flux"] > 1.5  # more grains in the section carry more than the unit flux
+
+
+def test_a_failed_run_removes_the_old_solution_and_labels_the_checkpoint(tmp_path, capsys):
+    d = _full_case(tmp_path)
+    assert main(["run", str(d), "--quiet"]) == 0
+    assert (d / "output" / "solution.nc").is_file()
+    assert main(["run", str(d), "--quiet", "--set", "flow.froude=5.0"]) == 3
+    err = capsys.readouterr().err
+    assert "continuation" in err and "no further" in err
+    assert not (d / "output" / "solution.nc").exists()
+    import netCDF4
+
+    with netCDF4.Dataset(d / "output" / "restart.nc") as ds:
+        assert "continuation" in ds.note and np.isfinite(ds.residual)
+
+
+def test_compare_on_the_flat_bed_writes_no_nan(tmp_path):
+    assert main(["compare", str(ROOT / "cases" / "flat-bagnold"), "--out", str(tmp_path),
+                 "--quiet", "--set", "output.figures=false"]) == 0
+    _, attrs = netcdf.read(tmp_path / "difference.nc")
+    for k, v in attrs.items():
+        if isinstance(v, float):
+            assert math.isfinite(v), k
+    assert "rms_relative_difference_u" in attrs and "rms_relative_difference_v" not in attrs

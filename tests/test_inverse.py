@@ -489,3 +489,16 @@ def test_full_model_option_on_the_command_line(tmp_path, capsys):
     assert main(["infer", str(prof), "--full-model", str(bad), "--out", str(tmp_path)]) == 2
     assert "mu1" in capsys.readouterr().err
     assert main(["infer", str(prof), "--fit-area", "--out", str(tmp_path)]) == 2
+
+
+def test_full_model_rheology_without_a_steady_flow_names_the_file(tmp_path, capsys):
+    rh = tmp_path / "slippery.toml"
+    rh.write_text("[rheology]\nmu1 = 0.2\nN1 = 0.1\n")  # never reaches tan(theta)
+    prof = ROOT / "cases" / "synthetic-profiles" / "synthetic_theta26.0_Q080gs.csv"
+    assert main(["infer", str(prof), "--bootstrap", "0", "--full-model", str(rh),
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "slippery.toml" in err and "rheology" in err
+    listy = tmp_path / "list.toml"
+    listy.write_text('rheology = ["mu1"]\n')
+    assert main(["infer", str(prof), "--full-model", str(listy), "--out", str(tmp_path)]) == 2
