@@ -271,6 +271,10 @@ def figure6(case: Case, sol, grid, fields, path: Path) -> Path:
                                    np.linspace(0.0, 1.0, 61)))
     title = case.title or case.directory.name
     full = _to_the_boundaries(case, sol, grid, {k: fields[k] for k in ("u", "v", "w", "p")})
+    # psi from the cell centres (zero on the base, the surface and the contact lines)
+    psi = np.zeros_like(full[4]["u"])
+    psi[1:-1, 1:-1] = plotting.streamfunction(grid.z, fields["v"])
+    full[4]["psi"] = psi
     return plotting.figure_full_vs_asymptotic(path, full, (ag.y, ag.z, ag.b, ag.s, af),
                                               case.epsilon, title)
 

@@ -140,7 +140,7 @@ def figure_full_vs_asymptotic(path: Path, full: tuple, asym: tuple, eps: float,
             mesh = ax.pcolormesh(np.broadcast_to(y, z.shape), z, f[name], shading="gouraud",
                                  cmap=cmap, vmin=lim_lo, vmax=lim_hi, rasterized=True)
             if name in ("v", "w"):
-                _stream(ax, y, z, streamfunction(z, f["v"]))
+                _stream(ax, y, z, f["psi"] if "psi" in f else streamfunction(z, f["v"]))
             _lines(ax, y, b, s)
             ax.set_title(f"({'abcdefgh'[2 * i + j]}) {label}, "
                          f"{'full solver' if j == 0 else 'asymptotic (section 4)'}",
