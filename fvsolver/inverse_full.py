@@ -167,7 +167,7 @@ def full_model_fit(y, s, b, params: dict, rheology: dict, est, n1: float | None,
     cov = sig**2 * np.linalg.inv(jac.T @ jac) if jac is not None else np.full((1, 1), np.nan)
     sol = model.last["solution"]
     sc = model.last["scales"]
-    grid, _ = sol.fields()
+    fitted, _ = sol.fields()
     rec = {
         "N2": float(x[0]), "N2_std": float(math.sqrt(cov[0, 0])),
         "N2_shallow": float(est.N2), "N2_difference": float(x[0] - est.N2),
@@ -185,7 +185,7 @@ def full_model_fit(y, s, b, params: dict, rheology: dict, est, n1: float | None,
         "full_solves": model.solves,
         "rheology": {k: v for k, v in model.rheology_table.items()},
         "contact_left_m": float(sol.y_left * sc.W), "contact_right_m": float(sol.y_right * sc.W),
-        "surface_ratio_fit": float(np.polyfit(grid.b, grid.s, 1)[0]),
+        "surface_ratio_fit": float(np.polyfit(fitted.b, fitted.s, 1)[0]),
     }
     if fit_area:
         rec["area_m2"] = float(x[1])
