@@ -99,6 +99,15 @@ def _zy(kk, jj, n, by_f, SY):
 
 
 @njit(cache=True)
+def _inertia(fr2, eps, V, W, G, cy, cz, kk, jj):
+    """Fr^2 (eps v f_y + w f_z) at lattice point (kk, jj), f the field whose y- and
+    z-derivatives are the gradient components cy, cz; zero (and skipped) when Fr = 0."""
+    if fr2 == 0.0:
+        return 0.0
+    return fr2 * (eps * V[kk, jj] * G[cy, kk, jj] + W[kk, jj] * G[cz, kk, jj])
+
+
+@njit(cache=True)
 def _d_sigma(F, kk, jj, nk, dsig):
     if kk == 0:
         return (F[1, jj] - F[0, jj]) / (0.5 * dsig)
@@ -227,8 +236,7 @@ def residual(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, 
             zy = _zy(kk - 1, jj, n, by_f, SY)
             fs = L * (SIG[XZ, kk - 1, jj] - eps * zy * SIG[XY, kk - 1, jj])
             r = ((fe - fw) / dxi + (fn - fs) / dsig) / (L * H[jj]) + tan_theta
-            if fr2 != 0.0:
-                r -= fr2 * (eps * V[kk, jj] * G[UY, kk, jj] + W[kk, jj] * G[UZ, kk, jj])
+            r -= _inertia(fr2, eps, V, W, G, UY, UZ, kk, jj)
             rx[k, j] = r
     # y-momentum at the interior xi-faces
     for k in range(n):
@@ -251,8 +259,7 @@ def residual(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, 
                                + SYYP[kk - 2, jj + 1])
             gs = L * (SIG[YZ, kk - 1, jj] - eps * _zy(kk - 1, jj, n, by_f, SY) * syyc)
             r = ((ge - gw) / dxi + (gn - gs) / dsig) / (L * H[jj]) - eps * SY[jj]
-            if fr2 != 0.0:
-                r -= fr2 * (eps * V[kk, jj] * G[VY, kk, jj] + W[kk, jj] * G[VZ, kk, jj])
+            r -= _inertia(fr2, eps, V, W, G, VY, VZ, kk, jj)
             ry[k, j] = r
     # z-momentum at the interior sigma-faces, and the top half cell
     for j in range(ny):
@@ -279,8 +286,7 @@ def residual(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, 
                 zy = _zy(kk - 1, jj, n, by_f, SY)
                 hs = L * (SZZP[kk - 1, jj] - eps * zy * SIG[YZ, kk - 1, jj])
                 r = ((he - hw) / dxi + (hn - hs) / dsig) / (L * H[jj])
-            if fr2 != 0.0:
-                r -= fr2 * (eps * V[kk, jj] * G[WY, kk, jj] + W[kk, jj] * G[WZ, kk, jj])
+            r -= _inertia(fr2, eps, V, W, G, WY, WZ, kk, jj)
             rz[k, j] = r
     # continuity at the centres
     for k in range(n):
