@@ -11,7 +11,7 @@ import difflib
 import json
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -82,7 +82,12 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         "method": Spec("str", "full", choices=("full", "asymptotic")),
         "tolerance": Spec("float", 1e-8, lo=0.0),
         "max_iterations": Spec("int", 200000, lo=1, lo_open=False),
-        "regularisation": Spec("float", 1e-6, lo=0.0, lo_open=False),
+        "regularisation": Spec("float", 1e-6, lo=0.0, hi=1e-2, lo_open=False, hi_open=False,
+                               doc="delta in |D| -> sqrt(|D|^2 + delta^2); |D| is O(1), so "
+                                   "delta > 1e-2 changes the solution itself"),
+        "admissibility": Spec("str", "refuse", choices=("refuse", "warn"),
+                              doc="laws whose mu1/C falls below tan(theta) at large I: refuse "
+                                  "(exit 2) or only warn (full solver)"),
         "control": Spec("str", "flux", choices=("flux", "area")),
         "area": Spec("float", lo=0.0),
     },
@@ -186,6 +191,7 @@ class Case:
     steady: SteadyState
     scales: Scales | None
     I_char_note: str = "mu1^-1(tan theta), eq. (3.15)"
+    _admissibility: object = field(default=None, repr=False, compare=False)
 
     @property
     def title(self) -> str:
@@ -202,6 +208,36 @@ class Case:
     @property
     def nsigma(self) -> int:
         return self.resolved["grid"]["nsigma"]
+
+    def admissibility(self):
+        """The laws' admissibility for the full problem (:mod:`fvsolver.wellposed`), cached."""
+        if self._admissibility is None:
+            from .wellposed import analyse
+
+            self._admissibility = analyse(self.rheology, self.theta, self.steady.I0)
+        return self._admissibility
+
+    def require_admissible(self, warn=None) -> None:
+        """Refuse (PhysicsError, exit 2) laws the full problem cannot carry at the surface.
+
+        The flat bed is exempt: u_y = 0 there, so I stays at I0 up to the surface. With
+        ``[solver] admissibility = "warn"`` (or for the asymptotic method) ``warn(msg)`` is
+        called instead.
+        """
+        if not self.channel.bounded:
+            return
+        a = self.admissibility()
+        if a.well_posed:
+            if a.fragile and warn is not None:
+                warn(f"warning: {a.summary().splitlines()[0]}")
+            return
+        if self.resolved["solver"]["admissibility"] == "warn":
+            if warn is not None:
+                warn(f"warning ([solver] admissibility = \"warn\"): {a.refusal()}; the "
+                     "result depends on the grid near the free surface")
+            return
+        raise PhysicsError(a.refusal() + '; or set [solver] admissibility = "warn" to run '
+                           "the full solver anyway", key="rheology", file=self.file)
 
     def numbers(self) -> dict[str, float]:
         """The dimensionless numbers ``check`` prints (eps, Fr, I_char, I0, C, r)."""

@@ -100,6 +100,10 @@ def _dispatch(args) -> int:
     if args.command == "check":
         print(dump_toml(case.resolved, header=f"resolved case {case.file}"))
         print(format_numbers(case))
+        if case.channel.bounded:
+            print(case.admissibility().summary())
+        if case.method == "full":  # refuse laws the full problem cannot carry (exit 2)
+            case.require_admissible(warn=lambda msg: print(msg, file=sys.stderr))
         return 0
     out = output_dir(case, args.out)
     log = Log(out / "log.txt", quiet=getattr(args, "quiet", False))
@@ -119,8 +123,14 @@ def _solve(args, case, out, log) -> int:
     if args.command == "compare":
         run_compare(case, out, log)
         return 0
+    full = args.command == "run" and case.method == "full"
+    if full:  # before any output: inadmissible laws are refused in seconds (run_full warns)
+        case.require_admissible()
+    elif case.channel.bounded and not case.admissibility().well_posed:
+        log(f"warning: the asymptotic solution uses only I0, but {case.admissibility().reason()}"
+            " (the full solver refuses these laws)")
     run_asymptotic(case, out, log)  # `run` always writes the asymptotic solution too
-    if args.command == "run" and case.method == "full":
+    if full:
         run_full(case, out, log, resume=args.resume)
     elif getattr(args, "resume", False):
         log("--resume: nothing to resume with method = 'asymptotic'")

@@ -32,6 +32,14 @@ VARIABLES: dict[str, tuple[str, str]] = {
     "w2": ("second-order normal velocity w^(2) (4.26)-(4.28)", "w = epsilon**2 * w2"),
     "psi": ("secondary-flow streamfunction psi = int_b^z v1 dz'",
             "v1 = dpsi/dz, w2 = -dpsi/dy; psi > 0: anticlockwise cell"),
+    "ill_posed": ("Barker-Gray first-order well-posedness flag of mu1 at the local I",
+                  "1 where F = 4x^2 - 4x + mu1^2 (1 - x/2)^2 > 0, x = I mu1'(I)/mu1(I) "
+                  "(Barker & Gray 2017, eq. 3.9): the first-order mu(I) law is ill-posed "
+                  "there and the solution is fragile; a diagnostic, see docs/numerics.md"),
+}
+#: Integer flag variables (CF flag_values / flag_meanings), written as bytes.
+FLAGS: dict[str, tuple[list[int], str]] = {
+    "ill_posed": ([0, 1], "well_posed ill_posed"),
 }
 
 
@@ -80,10 +88,16 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
             v.coordinates = "y"
             v[:] = b if name == "b" else s
         for name, arr in fields.items():
-            v = ds.createVariable(name, "f8", ("sigma", "y"), zlib=True, complevel=4)
             long_name, comment = VARIABLES.get(name, (name, ""))
-            v.long_name = long_name
-            v.units = "1"
+            if name in FLAGS:
+                v = ds.createVariable(name, "i1", ("sigma", "y"), zlib=True, complevel=4)
+                v.long_name = long_name
+                v.flag_values = np.array(FLAGS[name][0], dtype=np.int8)
+                v.flag_meanings = FLAGS[name][1]
+            else:
+                v = ds.createVariable(name, "f8", ("sigma", "y"), zlib=True, complevel=4)
+                v.long_name = long_name
+                v.units = "1"
             v.coordinates = "z y"
             if comment:
                 v.comment = comment

@@ -165,6 +165,7 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
         if resume:
             log("--resume: the flat bed is one column, solved directly (no checkpoint used)")
         return _run_flat(case, out, log)
+    case.require_admissible(warn=log)  # laws mu1/C cannot carry at the surface: exit 2
     from .full import FullProblem, solve_full
     from .restart import read_restart, write_restart
 
@@ -212,6 +213,7 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
     checkpoint(sol.x, sol.iterations)
     grid, fields = sol.fields()
     attrs = full_attributes(case, sol, grid)
+    _well_posedness_diagnostic(case, fields, attrs, log)
     path = netcdf.write_fields(out / "solution.nc", grid.y, grid.sigma, grid.b, grid.s, fields,
                                attrs)
     log(f"full: {sol.iterations} steps on the final grid, max residual {sol.residual:.3e}, "
@@ -223,6 +225,22 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
         p = figure6(case, sol, grid, fields, out / "figures" / "full_vs_asymptotic.png")
         log(f"wrote {p}")
     return sol
+
+
+def _well_posedness_diagnostic(case: Case, fields: dict, attrs: dict, log) -> None:
+    """Barker-Gray's first-order criterion per cell (``ill_posed``) and its summary."""
+    from .wellposed import ill_posed_flag
+
+    flag = ill_posed_flag(case.rheology.mu1, fields["inertial_number"])
+    fields["ill_posed"] = flag
+    a = case.admissibility()
+    attrs["ill_posed_fraction"] = float(np.mean(flag))
+    attrs["mu1_well_posed_window"] = ", ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in a.window)
+    attrs["surface_stress_reserve"] = a.ratio_min_tail - 1
+    if flag.any():
+        log(f"note: Barker-Gray's first-order criterion fails for mu1 in "
+            f"{100 * float(np.mean(flag)):.3g} % of the cells (ill_posed in solution.nc; mu1 is "
+            f"well-posed for I in {attrs['mu1_well_posed_window'] or 'no range'})")
 
 
 def _peak_hint(case: Case, prob, x) -> str:
@@ -297,6 +315,7 @@ def differences(sol_grid, full_fields, asym: Asymptotic) -> tuple[dict, dict]:
 
 def run_compare(case: Case, out: Path, log: Log) -> None:
     """Both solvers, then ``difference.nc`` (full - asymptotic at equal xi, sigma)."""
+    case.require_admissible()  # refused before any output (run_full warns in "warn" mode)
     asym = run_asymptotic(case, out, log)
     sol = run_full(case, out, log)
     if sol is None:  # the flat bed: compare the files directly

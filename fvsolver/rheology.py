@@ -28,18 +28,20 @@ LAW_PARAMETERS: dict[str, tuple[str, ...]] = {
     "linear": ("a", "b"),
     "jop": ("mu_s", "mu_2", "I_0"),
     "barker-gray": ("mu_s", "mu_2", "I_0", "mu_inf", "alpha"),
+    "saturating": ("a", "b", "I_s"),
 }
 LAW_CODES = {
     "constant": _k.CONSTANT,
     "linear": _k.LINEAR,
     "jop": _k.JOP,
     "barker-gray": _k.BARKER_GRAY,
+    "saturating": _k.SATURATING,
 }
 #: Which laws each coefficient accepts (interface.md).
 ALLOWED_LAWS = {
-    "mu1": ("constant", "linear", "jop", "barker-gray"),
-    "N1": ("constant", "linear"),
-    "N2": ("constant", "linear"),
+    "mu1": ("constant", "linear", "jop", "barker-gray", "saturating"),
+    "N1": ("constant", "linear", "saturating"),
+    "N2": ("constant", "linear", "saturating"),
 }
 
 # Search range for inertial numbers: roots are bracketed on a log grid over it.
@@ -65,7 +67,8 @@ class Law:
 
     @property
     def is_constant(self) -> bool:
-        return self.name == "constant" or (self.name == "linear" and self.params["b"] == 0.0)
+        return self.name == "constant" or (
+            self.name in ("linear", "saturating") and self.params["b"] == 0.0)
 
     @property
     def is_zero(self) -> bool:
@@ -81,6 +84,8 @@ class Law:
             out = q["a"] + q["b"] * i
         elif self.name == "jop":
             out = q["mu_s"] + (q["mu_2"] - q["mu_s"]) * i / (q["I_0"] + i)
+        elif self.name == "saturating":
+            out = q["a"] + q["b"] * i / (1 + i / q["I_s"])
         else:
             i_n, big_a = self.packed[5], self.packed[6]
             upper = _bg_upper(q, i)
@@ -99,6 +104,8 @@ class Law:
             out = np.full_like(i, q["b"])
         elif self.name == "jop":
             out = (q["mu_2"] - q["mu_s"]) * q["I_0"] / (q["I_0"] + i) ** 2
+        elif self.name == "saturating":
+            out = q["b"] / (1 + i / q["I_s"]) ** 2
         else:
             i_n, big_a = self.packed[5], self.packed[6]
             upper = _bg_upper_derivative(q, i)
@@ -252,6 +259,9 @@ def _check_law(name: str, q: dict, key: str) -> None:
             bad(f"mu_2 = {q['mu_2']}: must be > mu_s = {q['mu_s']}")
         if not q["I_0"] > 0:
             bad(f"I_0 = {q['I_0']}: must be > 0")
+    if name == "saturating" and not q["I_s"] > 0:
+        bad(f"I_s = {q['I_s']}: must be > 0 (the law a + b I/(1 + I/I_s) saturates at "
+            "a + b I_s for I >> I_s)")
     if name == "barker-gray":
         if not q["mu_inf"] >= 0:
             bad(f"mu_inf = {q['mu_inf']}: must be >= 0")

@@ -21,6 +21,7 @@ LAWS = {
     "jop": GLASS_BEADS,
     "barker-gray": {"law": "barker-gray", "mu_s": 0.342, "mu_2": 0.557, "I_0": 0.069,
                     "mu_inf": 0.05, "alpha": 1.9},
+    "saturating": {"law": "saturating", "a": -0.02, "b": -0.15, "I_s": 2.0},
 }
 GRID = np.logspace(-7, 1.5, 301)
 
@@ -35,6 +36,10 @@ def test_values_match_the_formulas_by_hand():
     assert jop(0.279) == pytest.approx((0.382 + 0.643) / 2, rel=1e-15)
     assert jop(0.0) == 0.382
     assert make_law(LAWS["linear"], "N2")(2.0) == pytest.approx(1.2, rel=1e-15)
+    sat = make_law(LAWS["saturating"], "N2")
+    assert sat(2.0) == pytest.approx(-0.02 - 0.15 * 2.0 / 2.0, rel=1e-15)
+    assert sat(1e12) == pytest.approx(-0.02 - 0.15 * 2.0, rel=1e-9)  # the plateau a + b I_s
+    assert sat(1e-8) == pytest.approx(-0.02 - 0.15e-8, rel=1e-15)  # linear for I << I_s
     bg = make_law(LAWS["barker-gray"], "mu1")
     i = 0.5  # above I_N: the unregularised quadratic-over-linear form
     assert bg(i) == pytest.approx((0.342 * 0.069 + 0.557 * i + 0.05 * i**2) / (0.069 + i))
@@ -156,6 +161,7 @@ def test_5N2_plus_4C_not_positive_is_an_error():
         ({"value": 0.1}, "N1", "missing 'law'"),
         ({"law": "constant", "value": "x"}, "N1", "finite number"),
         ("jop", "mu1", "not a law table"),
+        ({"law": "saturating", "a": 0.0, "b": -0.1, "I_s": 0.0}, "N2", "I_s = 0.0: must be > 0"),
     ],
 )
 def test_bad_laws_are_rejected_with_the_key(spec, coefficient, match):

@@ -10,6 +10,7 @@ Parameter layouts (``p``):
 - ``LINEAR``: ``[a, b]``, value = a + b I
 - ``JOP``: ``[mu_s, mu_2, I_0]``
 - ``BARKER_GRAY``: ``[mu_s, mu_2, I_0, mu_inf, alpha, I_N, A]`` (I_N and A precomputed)
+- ``SATURATING``: ``[a, b, I_s]``, value = a + b I / (1 + I/I_s) (tends to a + b I_s)
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ CONSTANT = 0
 LINEAR = 1
 JOP = 2
 BARKER_GRAY = 3
+SATURATING = 4
 
 
 @njit(cache=True)
@@ -33,6 +35,8 @@ def law_value(code, p, inertial):
         return p[0] + p[1] * inertial
     if code == JOP:
         return p[0] + (p[1] - p[0]) * inertial / (p[2] + inertial)
+    if code == SATURATING:
+        return p[0] + p[1] * inertial / (1.0 + inertial / p[2])
     # BARKER_GRAY
     if inertial >= p[5]:
         return (p[0] * p[2] + p[1] * inertial + p[3] * inertial * inertial) / (p[2] + inertial)
@@ -50,6 +54,9 @@ def law_derivative(code, p, inertial):
         return p[1]
     if code == JOP:
         return (p[1] - p[0]) * p[2] / ((p[2] + inertial) * (p[2] + inertial))
+    if code == SATURATING:
+        q = 1.0 + inertial / p[2]
+        return p[1] / (q * q)
     if inertial >= p[5]:
         num = p[0] * p[2] + p[1] * inertial + p[3] * inertial * inertial
         den = p[2] + inertial
