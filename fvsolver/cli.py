@@ -56,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (default: local)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="parallel runs (local processes or Dask workers)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the runs already ok in OUT/sweep/sweep.csv (same varied values); "
+                        "run only the failed and missing ones")
 
     p = sub.add_parser("check", help="validate a case; print it resolved and its numbers")
     _case_args(p, out=False)
@@ -89,12 +92,20 @@ def _dispatch(args) -> int:
 
         return main_infer(args)
     if args.command == "sweep":
-        from .sweep import sweep
+        from .sweep import SweepError, sweep
 
         if args.workers < 1:
             raise InputError(f"--workers {args.workers}: must be >= 1", key="--workers")
-        sweep(args.case_dir, args.vary, args.overrides, args.out, args.executor, args.workers,
-              args.scheduler)
+        try:
+            sweep(args.case_dir, args.vary, args.overrides, args.out, args.executor,
+                  args.workers, args.scheduler, resume=args.resume)
+        except SweepError as exc:
+            print(f"fvsolver: {exc}", file=sys.stderr)
+            return exc.exit_code
+        except KeyboardInterrupt:  # before the first run started (validating the cases)
+            print("fvsolver: sweep interrupted (Ctrl-C) before any run finished",
+                  file=sys.stderr)
+            return 130
         return 0
     case = load_case(args.case_dir, args.overrides)
     if args.command == "check":

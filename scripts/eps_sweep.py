@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+TEXT_COLUMNS = ("run", "status", "error")  # the other sweep.csv columns are numbers
 EPS = [0.005, 0.01, 0.02, 0.04, 0.06, 0.09, 0.12, 0.16]
 CHANNELS = {"b = 4 y^2 (parabola-29deg)": [],
             "b = y^2": ["channel.shape=\"polynomial\"", "channel.coefficients=[0.0, 0.0, 1.0]"]}
@@ -38,7 +39,7 @@ def run(ny: int, nsigma: int) -> dict:
         table = sweep(str(ROOT / "cases" / "parabola-29deg"),
                       ["flow.epsilon=" + ",".join(str(e) for e in EPS)], base, tmp)
         with open(table) as fh:
-            out[label] = [{k: (float(v) if k not in ("run",) else v) for k, v in r.items()}
+            out[label] = [{k: (float(v) if k not in TEXT_COLUMNS else v) for k, v in r.items()}
                           for r in csv.DictReader(fh)]
     return out
 
