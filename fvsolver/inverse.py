@@ -33,7 +33,9 @@ from scipy.integrate import trapezoid
 from scipy.optimize import least_squares
 
 from . import __version__
-from .errors import InputError
+from .atomic import atomic_write
+from .errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
+from .inverse_checks import check_estimate, check_profile
 from .inverse_output import figure_profile, figure_summary, write_json, write_table
 from .profiles import (
     FILE_KEYS,
@@ -521,7 +523,9 @@ def infer_profile(profile: Profile, n1: float | None = None, bootstrap: int = 20
                   seed: int = 0) -> tuple[dict, Estimate]:
     """Point estimates and uncertainties of one profile, as the JSON record."""
     p = profile.params
+    warnings = check_profile(profile)
     est = estimate(profile.y, profile.s, profile.b, p, n1, name=profile.path)
+    warnings += check_estimate(profile, est)
     if bootstrap > 0:
         std, failed = bootstrap_std(profile.y, profile.s, profile.b, est, p, n1, bootstrap,
                                     seed, name=profile.path)
@@ -590,6 +594,7 @@ def infer_profile(profile: Profile, n1: float | None = None, bootstrap: int = 20
     }
     if profile.reversed:
         rec["note"] = "y was decreasing in the file; reversed"
+    rec["warnings"] = warnings
     return rec, est
 
 
@@ -638,6 +643,72 @@ def add_arguments(p) -> None:
                    help="output folder (default: the first profile's folder + /inference)")
 
 
+#: the table of the files a batch could not use (file, exit code, error)
+FAILED_TABLE = "inference_failed.csv"
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())
+
+
+def _report(exc: Exception) -> None:
+    kind = "solver error" if isinstance(exc, SolverError) else "error"
+    print(f"fvsolver: {kind}: {_one_line(exc)}", file=sys.stderr, flush=True)
+
+
+def write_failures(path: Path, failures: list[tuple[str, Exception]]) -> Path:
+    import csv
+
+    def writer(fh):
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(["file", "exit_code", "error"])
+        for f, exc in failures:
+            w.writerow([f, getattr(exc, "exit_code", EXIT_INPUT), _one_line(exc)])
+
+    return atomic_write(path, writer)
+
+
+def _infer_one(path: Path, cli: dict, args, n1, rheology, k: int, out: Path,
+               stem: str) -> dict:
+    """Read, infer, write ``stem.json`` and ``stem.png`` for one file; print its line."""
+    prof = read_profile(path, cli)
+    rec, est = infer_profile(prof, n1, args.bootstrap, args.seed + k)
+    if rheology is not None:
+        from .inverse_full import full_model_fit
+
+        try:
+            rec["full_model"] = full_model_fit(prof.y, prof.s, prof.b, prof.params,
+                                               rheology, est, n1, fit_area=args.fit_area)
+        except InputError as exc:  # e.g. mu1 of the rheology file never reaches tan(theta)
+            raise InputError(f"{prof.path}: the full-model fit with this rheology: "
+                             f"{exc.message}", file=args.full_model,
+                             key="rheology.mu1") from exc
+        rec["N2_full_model"] = rec["full_model"]["N2"]
+        rec["N2_full_model_std"] = rec["full_model"]["N2_std"]
+    rec["outputs"] = {"json": f"{stem}.json", "figure": f"{stem}.png"}
+    write_json(out / f"{stem}.json", rec)
+    figure_profile(out / f"{stem}.png", prof, est, rec)
+    for w in rec["warnings"]:
+        print(f"fvsolver: warning: {prof.path}: {w}", file=sys.stderr)
+    sd = rec["N2_std"] or 0.0
+    si = rec["inertial_number_std"] or 0.0
+    print(f"{Path(prof.path).name}: I = {rec['inertial_number']:.4g} ± {si:.2g}, "
+          f"mu1 = {rec['mu1']:.4g}, N2 = {rec['N2']:.4g} ± {sd:.2g}, "
+          f"r = {rec['surface_ratio']:.4g}, {est.n_wetted} wetted points "
+          f"-> {out / (stem + '.json')}", file=sys.stdout)
+    if rheology is not None:
+        fm = rec["full_model"]
+        print(f"  full model (eps = {fm['epsilon']:.3g}, Fr = {fm['froude']:.3g}): "
+              f"N2 = {fm['N2']:.4g} ± {fm['N2_std']:.2g} (shallow {fm['N2_shallow']:.4g}, "
+              f"difference {fm['N2_difference']:+.3g}), rms misfit "
+              f"{fm['rms_residual_m']:.2g} m, {fm['full_solves']} full solves")
+        if not fm["converged"]:
+            print("  warning: the full-model fit stopped before its step criterion (the "
+                  "line search found no lower misfit; usually the noise floor): "
+                  "\"converged\": false in the JSON")
+    return rec
+
+
 def main_infer(args) -> int:
     if args.seed < 0:
         raise InputError(f"--seed {args.seed} is not allowed; allowed: an integer >= 0",
@@ -665,55 +736,55 @@ def main_infer(args) -> int:
             raise
     elif getattr(args, "fit_area", False):
         raise InputError("--fit-area needs --full-model", key="--fit-area")
-    files = collect_files(args.profiles)
+    failures: list[tuple[str, Exception]] = []
+    if len(args.profiles) == 1:
+        files = collect_files(args.profiles)
+    else:  # several arguments: a missing one is reported with the others' results
+        files = []
+        for arg in args.profiles:
+            try:
+                files += collect_files([arg])
+            except InputError as exc:
+                _report(exc)
+                failures.append((arg, exc))
+    n_missing = len(failures)
     cli = {k: getattr(args, k, None) for k in FILE_KEYS}
-    profiles = [read_profile(f, cli) for f in files]
     first = Path(args.profiles[0])
     out = Path(args.out) if args.out else (first if first.is_dir() else first.parent) / "inference"
-    single = len(profiles) == 1
+    single = len(files) == 1 and not failures
     records = []
     names: set[str] = set()
-    for k, prof in enumerate(profiles):
-        rec, est = infer_profile(prof, n1, args.bootstrap, args.seed + k)
-        stem = "inference" if single else prof.name
+    for k, path in enumerate(files):
+        if single:  # one file: its error is the command's (exit 2 or 3)
+            records.append(_infer_one(path, cli, args, n1, rheology, k, out, "inference"))
+            continue
+        stem = path.stem
         while stem in names:
             stem += "_"
+        try:
+            rec = _infer_one(path, cli, args, n1, rheology, k, out, stem)
+        except (InputError, SolverError) as exc:  # reported; the other files go on
+            _report(exc)
+            failures.append((str(path), exc))
+            for suffix in (".json", ".png"):  # no stale result of an earlier run
+                (out / f"{stem}{suffix}").unlink(missing_ok=True)
+            continue
         names.add(stem)
-        if rheology is not None:
-            from .inverse_full import full_model_fit
-
-            try:
-                rec["full_model"] = full_model_fit(prof.y, prof.s, prof.b, prof.params,
-                                                   rheology, est, n1, fit_area=args.fit_area)
-            except InputError as exc:  # e.g. mu1 of the rheology file never reaches tan(theta)
-                raise InputError(f"{prof.path}: the full-model fit with this rheology: "
-                                 f"{exc.message}", file=args.full_model,
-                                 key="rheology.mu1") from exc
-            rec["N2_full_model"] = rec["full_model"]["N2"]
-            rec["N2_full_model_std"] = rec["full_model"]["N2_std"]
-        rec["outputs"] = {"json": f"{stem}.json", "figure": f"{stem}.png"}
-        write_json(out / f"{stem}.json", rec)
-        figure_profile(out / f"{stem}.png", prof, est, rec)
         records.append(rec)
-        sd = rec["N2_std"] or 0.0
-        si = rec["inertial_number_std"] or 0.0
-        print(f"{Path(prof.path).name}: I = {rec['inertial_number']:.4g} ± {si:.2g}, "
-              f"mu1 = {rec['mu1']:.4g}, N2 = {rec['N2']:.4g} ± {sd:.2g}, "
-              f"r = {rec['surface_ratio']:.4g}, {est.n_wetted} wetted points "
-              f"-> {out / (stem + '.json')}", file=sys.stdout)
-        if rheology is not None:
-            fm = rec["full_model"]
-            print(f"  full model (eps = {fm['epsilon']:.3g}, Fr = {fm['froude']:.3g}): "
-                  f"N2 = {fm['N2']:.4g} ± {fm['N2_std']:.2g} (shallow {fm['N2_shallow']:.4g}, "
-                  f"difference {fm['N2_difference']:+.3g}), rms misfit "
-                  f"{fm['rms_residual_m']:.2g} m, {fm['full_solves']} full solves")
-            if not fm["converged"]:
-                print("  warning: the full-model fit stopped before its step criterion (the "
-                      "line search found no lower misfit; usually the noise floor): "
-                      "\"converged\": false in the JSON")
-    if not single:
+    if single:
+        return 0
+    if records:
         write_table(out / "inference_table.csv", records)
         figure_summary(out / "inference_summary.png", records)
         print(f"{len(records)} profiles -> {out / 'inference_table.csv'}, "
               f"{out / 'inference_summary.png'}")
-    return 0
+    failed_table = out / FAILED_TABLE
+    if not failures:
+        failed_table.unlink(missing_ok=True)  # from an earlier run of the same folder
+        return 0
+    write_failures(failed_table, failures)
+    listed = "; ".join(f"{Path(f).name}: {_one_line(e)}" for f, e in failures)
+    total = len(files) + n_missing
+    print(f"fvsolver: error: {len(failures)} of {total} profiles failed (listed in "
+          f"{failed_table}; the {len(records)} others are written): {listed}", file=sys.stderr)
+    return EXIT_INPUT if any(isinstance(e, InputError) for _, e in failures) else EXIT_SOLVER

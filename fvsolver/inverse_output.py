@@ -38,7 +38,7 @@ def write_json(path: Path, record: dict) -> Path:
 TABLE_COLUMNS = ("file", "theta_deg", "flux_kg_s", "inertial_number", "inertial_number_std",
                  "mu1", "mu1_std", "N2", "N2_std", "surface_ratio", "surface_ratio_std",
                  "r_parabola", "r_parabola_std", "C", "C_choice", "n_points_used",
-                 "max_depth_m", "width_m", "uncertainty_method")
+                 "max_depth_m", "width_m", "uncertainty_method", "warnings")
 
 
 def table_rows(records: list[dict]) -> tuple[list[str], list[dict]]:
@@ -54,7 +54,8 @@ def table_rows(records: list[dict]) -> tuple[list[str], list[dict]]:
                "r_parabola": r["parabola_fit"]["r"], "r_parabola_std": r["parabola_fit"]["r_std"],
                "max_depth_m": r["wetted_region"]["max_depth_m"],
                "width_m": r["wetted_region"]["width_m"],
-               "uncertainty_method": r["uncertainty"]["method"]}
+               "uncertainty_method": r["uncertainty"]["method"],
+               "warnings": "; ".join(r.get("warnings") or [])}
         for k in (*TABLE_COLUMNS, *full):
             row.setdefault(k, r.get(k))
         for k in truth_keys:

@@ -502,3 +502,120 @@ def test_full_model_rheology_without_a_steady_flow_names_the_file(tmp_path, caps
     listy = tmp_path / "list.toml"
     listy.write_text('rheology = ["mu1"]\n')
     assert main(["infer", str(prof), "--full-model", str(listy), "--out", str(tmp_path)]) == 2
+
+
+# ---- plausibility of the inputs and batches with bad files (issue 9) ----------------------
+def test_a_profile_in_mm_read_as_metres_is_refused(tmp_path, capsys, scene):
+    y, s, b = noisy(scene, 11)
+    p = write_profile(tmp_path / "in_mm.csv", y, s, b, scale=1e3)  # no --units mm
+    err = run_bad(capsys, p)
+    assert "profile width" in err and "80 m" in err and "at most 10 m" in err
+    assert "--units mm" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_flux_in_g_per_s_typed_as_kg_per_s_is_refused(tmp_path, capsys, scene):
+    y, s, b = noisy(scene, 11)
+    p = write_profile(tmp_path / "run.csv", y, s, b)
+    err = run_bad(capsys, p, "--flux-kg-s", "85")  # 85 g/s
+    assert "inertial number" in err and "0.0001 <= I <= 10" in err
+    assert "flux_kg_s = 85 (--flux-kg-s)" in err and "--flux-kg-s 0.085" in err
+    i = float(err.split("I = ")[1].split()[0])
+    assert 150 < i < 300  # ~ 1000 x the true I ~ 0.21
+
+
+def test_a_grain_diameter_in_mm_is_refused(tmp_path, capsys, scene):
+    y, s, b = noisy(scene, 11)
+    p = write_profile(tmp_path / "run.csv", y, s, b)
+    err = run_bad(capsys, p, "--grain-diameter-m", "0.15")
+    assert "wetted width" in err and "grain diameters" in err and "at least 3" in err
+    assert "grain_diameter_m = 0.15" in err
+
+
+def test_an_unusual_inertial_number_is_a_warning(tmp_path, capsys, scene):
+    y, s, b = noisy(scene, 11)
+    p = write_profile(tmp_path / "run.csv", y, s, b)
+    out = tmp_path / "o"
+    args = ["infer", str(p), *CLI, "--bootstrap", "0", "--out", str(out)]
+    assert main(args) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert json.loads((out / "inference.json").read_text())["warnings"] == []
+    assert main([*args, "--flux-kg-s", "0.5"]) == 0  # I ~ 1.2: fast, but possible
+    err = capsys.readouterr().err
+    assert "warning" in err and "inertial number" in err and "run.csv" in err
+    rec = json.loads((out / "inference.json").read_text())
+    assert 1 < rec["inertial_number"] < 10
+    assert len(rec["warnings"]) == 1 and "unusual" in rec["warnings"][0]
+
+
+def test_depth_width_ratio_limits():
+    from types import SimpleNamespace
+
+    from fvsolver.inverse_checks import check_estimate
+    from fvsolver.profiles import Profile
+
+    y = np.linspace(-0.05, 0.05, 11)
+    prof = Profile("deep.csv", y, y, y, {**params(25.0, 0.085), "units": "m"},
+                   {"units": "default"})
+
+    def est(depth):
+        return SimpleNamespace(y_left=-0.02, y_right=0.02, max_depth=depth, I=0.2)
+
+    assert check_estimate(prof, est(0.004)) == []  # depth / width = 0.1
+    (w,) = check_estimate(prof, est(0.016))  # 0.4
+    assert w.startswith("depth/width") and "0.4" in w
+    with pytest.raises(InputError, match="deeper than wide") as info:
+        check_estimate(prof, est(0.06))  # 1.5
+    assert info.value.file == "deep.csv" and info.value.key == "depth/width"
+
+
+def test_a_batch_writes_the_good_files_and_names_the_bad(tmp_path, capsys, scene):
+    y, s, b = noisy(scene, 11)
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    write_profile(folder / "a_good.csv", y, s, b)
+    write_profile(folder / "b_mm.csv", y, s, b, scale=1e3)  # mm read as metres
+    corrupt = write_profile(folder / "c_corrupt.csv", y, s, b)
+    lines = corrupt.read_text().splitlines()
+    lines[20] = "0.1,abc,0.2"
+    corrupt.write_text("\n".join(lines) + "\n")
+    write_profile(folder / "d_good.csv", y[::-1], s[::-1], b[::-1])
+    out = tmp_path / "out"
+    (out).mkdir()
+    (out / "c_corrupt.json").write_text("{}")  # a stale result of an earlier run
+    args = ["infer", str(folder), *CLI, "--bootstrap", "0", "--out", str(out)]
+    assert main(args) == 2
+    cap = capsys.readouterr()
+    assert "2 of 4 profiles failed" in cap.err
+    assert "b_mm.csv" in cap.err and "--units mm" in cap.err
+    assert "c_corrupt.csv" in cap.err and "'abc'" in cap.err
+    for name in ("a_good", "d_good"):
+        assert json.loads((out / f"{name}.json").read_text())["N2"] < 0
+        assert (out / f"{name}.png").is_file()
+        assert name in cap.out
+    assert not (out / "b_mm.json").exists() and not (out / "c_corrupt.json").exists()
+    with (out / "inference_table.csv").open() as fh:
+        assert [r["file"] for r in csv.DictReader(fh)] == ["a_good.csv", "d_good.csv"]
+    assert (out / "inference_summary.png").is_file()
+    with (out / inv.FAILED_TABLE).open() as fh:
+        failed = list(csv.DictReader(fh))
+    assert [Path(r["file"]).name for r in failed] == ["b_mm.csv", "c_corrupt.csv"]
+    assert [r["exit_code"] for r in failed] == ["2", "2"]
+    assert "profile width" in failed[0]["error"] and "line 21" in failed[1]["error"]
+    # fixed: everything written, the list of failures removed
+    (folder / "b_mm.csv").unlink()
+    corrupt.unlink()
+    assert main(args) == 0
+    capsys.readouterr()
+    assert not (out / inv.FAILED_TABLE).exists()
+
+
+def test_several_files_one_missing(tmp_path, capsys, scene):
+    y, s, b = noisy(scene, 11)
+    good = write_profile(tmp_path / "good.csv", y, s, b)
+    out = tmp_path / "out"
+    assert main(["infer", str(good), str(tmp_path / "typo.csv"), *CLI, "--bootstrap", "0",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "typo.csv" in err and "no such file" in err and "1 of 2 profiles failed" in err
+    assert (out / "good.json").is_file() and (out / "inference_table.csv").is_file()
