@@ -125,9 +125,7 @@ class Polynomial(Channel):
         self.dp = self.p.deriv(1)
         self.ddp = self.p.deriv(2)
         self.symmetric = bool(np.all(c[1::2] == 0))
-        crit = self.dp.roots()
-        crit = crit[np.abs(crit.imag) < 1e-12].real
-        minima = [y for y in crit if self.ddp(y) > 0]
+        minima = self._minima()
         if not minima:
             raise InputError(
                 f"coefficients = {list(map(float, c))}: b(y) has no local minimum, so it holds "
@@ -135,6 +133,31 @@ class Polynomial(Channel):
                 key="channel.coefficients",
             )
         self.y_bottom = float(min(minima, key=lambda y: self.p(y)))
+
+    def _minima(self) -> list[float]:
+        """Local minima of b: critical points where b rises on both sides.
+
+        A multiple root of b' (16 y^4 has b' = 64 y^3) comes out of ``roots`` as a cluster
+        with imaginary parts of order (machine eps)^(1/m), so the roots are taken as real
+        within 1e-2, and each candidate is tested by the values beside it rather than by
+        b'' > 0 (which is 0 at a flat-bottomed well), then refined by a bounded search.
+        """
+        if self.dp.degree() < 1:
+            return []
+        crit = self.dp.roots()
+        crit = np.sort(crit[np.abs(crit.imag) < 1e-2 * (1 + np.abs(crit))].real)
+        out = []
+        for y in crit:  # every candidate is validated by the values beside it
+            h = 1e-3 * (1 + abs(y))
+            if self.p(y - h) > self.p(y) and self.p(y + h) > self.p(y):
+                if self.ddp(y) > 1e-6 * max(1.0, float(np.max(np.abs(self.p.coef)))):
+                    out.append(float(y))  # a simple root of b': exact
+                    continue
+                res = minimize_scalar(lambda t: float(self.p(t)), bounds=(y - h, y + h),
+                                      method="bounded", options={"xatol": 1e-12})
+                if not any(abs(res.x - o) < 2 * h for o in out):
+                    out.append(float(res.x))
+        return out
 
     def b(self, y):
         return self.p(np.asarray(y, dtype=float))

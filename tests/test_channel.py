@@ -50,6 +50,23 @@ def test_asymmetric_polynomial_bottom_and_contact_lines():
 def test_polynomial_without_a_well_is_rejected():
     with pytest.raises(InputError, match="no local minimum"):
         Polynomial([0.0, 1.0, -1.0])
+    with pytest.raises(InputError, match="no local minimum"):
+        Polynomial([0.0, 0.0, 0.0, 1.0])  # y^3: b' has a double root at an inflection
+
+
+@pytest.mark.parametrize("coefficients, bottom", [
+    ([0.0, 0.0, 0.0, 0.0, 16.0], 0.0),  # a flat-bottomed well: b'' = 0 at the bottom
+    ([0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 64.0], 0.0),  # b' = 384 y^5, a quintuple root
+    ([1.0, 0.0, -2.0, 0.0, 1.0], -1.0),  # two wells of equal depth: the first one
+])
+def test_any_polynomial_with_a_well_is_accepted(coefficients, bottom):
+    ch = Polynomial(coefficients)
+    # the bottom of a flat well is ill-defined in y; its height is not
+    assert ch.b(ch.y_bottom) == pytest.approx(ch.b(bottom), abs=1e-12)
+    assert ch.y_bottom == pytest.approx(bottom, abs=1e-2)
+    if coefficients[4] == 16.0:  # the same channel as power n = 4: the same contact lines
+        np.testing.assert_allclose(ch.contact_lines(0.7), Power(4.0).contact_lines(0.7),
+                                   rtol=1e-9)
 
 
 def test_cosine_overflow_is_reported():
