@@ -22,6 +22,9 @@ from .scales import Scales, dimensional_scales, nondimensionalise
 
 CASE_FILE = "case.toml"
 REQUIRED = object()
+#: absurd grids are refused by the schema itself (the memory estimate refuses the rest)
+MAX_NY = 100_000
+MAX_NSIGMA = 10_000
 
 
 @dataclass(frozen=True)
@@ -75,13 +78,15 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         "gravity_m_s2": Spec("float", 9.81, lo=0.0),
     },
     "grid": {
-        "ny": Spec("int", 128, lo=1, lo_open=False),
-        "nsigma": Spec("int", 32, lo=2, lo_open=False),
+        "ny": Spec("int", 128, lo=1, lo_open=False, hi=MAX_NY, hi_open=False),
+        "nsigma": Spec("int", 32, lo=2, lo_open=False, hi=MAX_NSIGMA, hi_open=False),
     },
     "solver": {
         "method": Spec("str", "full", choices=("full", "asymptotic")),
         "tolerance": Spec("float", 1e-8, lo=0.0),
         "max_iterations": Spec("int", 200000, lo=1, lo_open=False),
+        "max_wall_time_s": Spec("float", 86400.0, lo=0.0,
+                                doc="wall-clock limit of the full solver (seconds)"),
         "regularisation": Spec("float", 1e-6, lo=0.0, lo_open=False),
         "control": Spec("str", "flux", choices=("flux", "area")),
         "area": Spec("float", lo=0.0),
@@ -323,6 +328,8 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
         raise InputError(f"{resolved['grid']['ny']} is not allowed; allowed: ny >= 4 "
                          "(ny = 1 only for the flat bed)", key="grid.ny")
 
+    _check_resources(resolved)
+
     rheo_table = data.get("rheology", {})
     for key in rheo_table:
         if key not in RHEOLOGY_KEYS:
@@ -362,6 +369,18 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
                 channel=channel, channel_input=channel_input, rheology=rheology, theta=theta,
                 epsilon=epsilon, froude=froude, I_char=i_char, steady=steady, scales=scales,
                 I_char_note=i_char_note)
+
+
+def _check_resources(resolved: dict) -> None:
+    """Refuse a grid whose estimated memory exceeds what this machine has (before solving)."""
+    from .resources import memory_problem
+
+    ny, nsigma = resolved["grid"]["ny"], resolved["grid"]["nsigma"]
+    full = (resolved["solver"]["method"] == "full"
+            and resolved["channel"]["shape"] != "flat")
+    why = memory_problem(ny, nsigma, full)
+    if why:
+        raise InputError(why, key="grid.ny")
 
 
 def _resolve_channel(table: dict, dimensional: bool) -> dict:

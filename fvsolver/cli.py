@@ -7,7 +7,7 @@ import sys
 
 from . import __version__
 from .case import dump_toml, load_case
-from .errors import EXIT_INPUT, InputError, SolverError
+from .errors import EXIT_INPUT, InputError, Interrupted, SolverError
 from .pipeline import (
     Log,
     format_numbers,
@@ -78,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     except SolverError as exc:
         print(f"fvsolver: solver error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Interrupted as exc:  # SIGINT / SIGTERM: one line, no traceback
+        print(f"fvsolver: {exc}", file=sys.stderr)
+        return exc.exit_code
     except OSError as exc:  # an output folder that cannot be made, a file that cannot be read
         print(f"fvsolver: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -103,14 +106,43 @@ def _dispatch(args) -> int:
         return 0
     out = output_dir(case, args.out)
     log = Log(out / "log.txt", quiet=getattr(args, "quiet", False))
+    previous = _catch_signals()
     try:
         return _solve(args, case, out, log)
     except InputError as exc:  # raised while solving: name the case file too
         if exc.file is None:
             exc.file = case.file
         raise
+    except SolverError as exc:
+        log(f"solver error: {exc}", terminal=False)
+        raise
     finally:
+        _restore_signals(previous)
         log.close()
+
+
+def _catch_signals() -> dict:
+    """SIGINT and SIGTERM raise Interrupted (the run saves its state and exits 130 / 143)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+
+    def handler(signum, frame):
+        raise Interrupted(signum)
+
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, handler)
+    return previous
+
+
+def _restore_signals(previous: dict) -> None:
+    import signal
+
+    for sig, h in previous.items():
+        signal.signal(sig, h)
 
 
 def _solve(args, case, out, log) -> int:

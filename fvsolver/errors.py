@@ -40,3 +40,23 @@ class SolverError(RuntimeError):
         super().__init__(message)
         #: the last good state, when the solver has one (written to restart.nc)
         self.solution = solution
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM during a run (exit code 128 + the signal number: 130, 143).
+
+    A BaseException, like KeyboardInterrupt, so that no ``except Exception`` in the solver
+    swallows it; the run writes a checkpoint of its current state on the way out.
+    """
+
+    def __init__(self, signum: int, message: str = ""):
+        import signal
+
+        super().__init__(message)
+        self.signum = signum
+        self.name = signal.Signals(signum).name
+        self.exit_code = 128 + signum
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message or f"interrupted by {self.name}"

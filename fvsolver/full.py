@@ -94,6 +94,10 @@ class FullProblem:
             out[name] = x[a:b].reshape(shape) if shape else float(x[a])
         return out
 
+    def expand(self, x: np.ndarray) -> np.ndarray:
+        """The whole state (the identity here; see HalfProblem)."""
+        return x
+
     def pack(self, u, v, w, p, s, yl, yr) -> np.ndarray:
         return np.concatenate([np.ravel(u), np.ravel(v), np.ravel(w), np.ravel(p), np.ravel(s),
                                [yl], [yr]]).astype(float)
@@ -587,62 +591,138 @@ class _Linear:
         return dx
 
 
+#: a solve stalls when STALL_TRIES tries (accepted or rejected steps) pass without the RMS
+#: residual falling below STALL_FACTOR times its value at the start of the window (slow
+#: pseudo-transient phases of hard continuation points still fall by ~50 % in 50 tries)
+STALL_TRIES = 100
+STALL_FACTOR = 0.9
+
+
+class Monitor:
+    """What a solve reports, and when it must stop; this base does nothing.
+
+    ``stage`` is called when a solve (one grid of the sequence, one continuation point)
+    starts, ``step`` after each accepted step, ``rejected`` after each rejected try, ``done``
+    when the solve converged and ``failed`` when it did not; ``expired`` returns a reason to
+    stop the whole run now (the wall-time limit), or None. ``prob`` may be a HalfProblem:
+    ``prob.expand(x)`` is then the whole state.
+    """
+
+    def stage(self, label, prob, x):
+        pass
+
+    def step(self, label, prob, x, report):
+        pass
+
+    def rejected(self, label, it, dtau, why):
+        pass
+
+    def done(self, label, sol):
+        pass
+
+    def failed(self, label, exc):
+        pass
+
+    def expired(self):
+        return None
+
+
+class SolverStopped(SolverError):
+    """The run must end now (wall-time limit): no continuation may retry."""
+
+
 def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 100,
                 dtau0: float = 1.0, dtau_max: float = 1e12, callback=None,
-                on_good_state=None, krylov: bool = True) -> FullSolution:
+                on_good_state=None, krylov: bool = True, monitor: Monitor | None = None,
+                stage: str = "") -> FullSolution:
     """Implicit pseudo-time steps with SER growth of dtau until max|R| <= tol.
 
     ``callback(StepReport)`` is called after every step; ``on_good_state(x, it)`` with every
     accepted state (for checkpoints). ``krylov = False`` makes every step a direct solve with
-    a fresh Jacobian. Raises SolverError naming the worst residual block.
+    a fresh Jacobian. At most ``max_iter`` tries (accepted and rejected steps together), so
+    the work is bounded; ``STALL_TRIES`` tries without a decrease of the RMS residual by
+    ``1 - STALL_FACTOR`` end the solve as stalled. Raises SolverError naming the worst
+    residual block, the step and ``stage``.
     """
     t0 = time.perf_counter()
+    mon = monitor if monitor is not None else Monitor()
+    where = f" ({stage})" if stage else ""
     x = x0.copy()
     mass = prob.mass()
     if not _admissible(prob, x):
-        raise SolverError("the initial state is not admissible (non-finite values, contact "
-                          "lines out of order, or a column of zero or negative depth)")
+        raise SolverError(f"the initial state{where} is not admissible (non-finite values, "
+                          "contact lines out of order, or a column of zero or negative depth)")
     r = prob.residual(x)
     if not np.all(np.isfinite(r)):
-        raise SolverError("the initial state gives a non-finite residual")
+        raise SolverError(f"the initial state{where} gives a non-finite residual")
+    mon.stage(stage, prob, x)
     norm = float(np.max(np.abs(r)))
     dtau = dtau0
     history = []
-    it = 0
+    it = tries = rejections = 0
     merit = float(np.sqrt(np.mean(r**2)))
+    mark, mark_try = merit, 0  # stall window: the RMS residual must fall within it
+    first_dtau = None
     lin = _Linear(prob, mass)
-    while norm > tol and it < max_iter:
+
+    def fail(msg, cls=SolverError):
+        worst = _worst(prob, x)
+        sol = FullSolution(prob, x, it, norm, prob.residual_norms(x), history,
+                           time.perf_counter() - t0,
+                           counts={"tries": tries, "rejected": rejections})
+        exc = cls(f"{msg}{where}: worst residual {worst[0]} = {worst[1]:.3e} at pseudo-time "
+                  f"step {it}", solution=sol)
+        mon.failed(stage, exc)
+        return exc
+
+    while norm > tol and tries < max_iter:
         it += 1
         if lin.lu is None or not krylov:
             lin.refresh(x, r, dtau)
         # an implicit step; rejected unless the RMS residual decreases: first with a fresh
         # Jacobian, then with dtau cut
         rejected = False
+        accepted = False
         for _ in range(20):
+            reason = mon.expired()
+            if reason:
+                raise fail(f"stopped: {reason}", SolverStopped)
             dx = lin.solve(x, r, dtau)  # None: singular, or GMRES did not converge
             if dx is None and not lin.fresh:  # GMRES did not converge: a fresh Jacobian
                 lin.refresh(x, r, dtau)
                 continue
+            tries += 1
             xn = x + dx if dx is not None else None
-            if xn is not None and _admissible(prob, xn):
-                rn = prob.residual(xn)
-                if np.all(np.isfinite(rn)):
-                    mn = float(np.sqrt(np.mean(rn**2)))
-                    if mn < merit:
-                        break
+            why = "singular"
+            if xn is not None:
+                why = "inadmissible state"
+                if _admissible(prob, xn):
+                    rn = prob.residual(xn)
+                    why = "non-finite residual"
+                    if np.all(np.isfinite(rn)):
+                        mn = float(np.sqrt(np.mean(rn**2)))
+                        if mn < merit:
+                            accepted = True
+                            break
+                        why = f"RMS residual {mn:.3e} >= {merit:.3e}"
+            rejections += 1
+            mon.rejected(stage, it, dtau, why)
+            if tries >= max_iter:
+                break
             if not lin.fresh:
                 lin.refresh(x, r, dtau)
                 continue
             dtau = min(dtau, 1e3) / 4.0
             rejected = True
-        else:
-            worst = _worst(prob, x)
-            raise SolverError(
-                f"pseudo-time step {it}: no step reduces the residual (dtau down to "
-                f"{dtau:.3g}); worst residual {worst[0]} = {worst[1]:.3e}",
-                solution=FullSolution(prob, x, it - 1, norm, prob.residual_norms(x), history,
-                                      time.perf_counter() - t0))
+        if not accepted:
+            if tries >= max_iter:
+                it -= 1
+                break
+            raise fail(f"pseudo-time step {it}: no step reduces the residual (dtau down to "
+                       f"{dtau:.3g}, {rejections} rejected tries)")
         lin.fresh = False
+        if first_dtau is None:
+            first_dtau = dtau
         nn = float(np.max(np.abs(rn)))
         # switched evolution relaxation, growing at least twofold after a clean step
         if not rejected:
@@ -652,16 +732,29 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
         history.append((it, dtau, norm))
         if on_good_state is not None:
             on_good_state(x, it)
+        report = StepReport(it, dtau, prob.residual_norms(x), time.perf_counter() - t0)
+        mon.step(stage, prob, x, report)
         if callback is not None:
-            callback(StepReport(it, dtau, prob.residual_norms(x), time.perf_counter() - t0))
+            callback(report)
+        if merit <= STALL_FACTOR * mark:
+            mark, mark_try = merit, tries
+        elif tries - mark_try >= STALL_TRIES and norm > tol:
+            raise fail(f"stalled: the RMS residual fell by less than "
+                       f"{100 * (1 - STALL_FACTOR):.0f} % in {tries - mark_try} tries (steps "
+                       f"and rejected steps; {merit:.3e} against {mark:.3e})")
     norms = prob.residual_norms(x)
     sol = FullSolution(prob, x, it, norm, norms, history, time.perf_counter() - t0)
     sol.counts = {"jacobians": lin.jacobians, "factorisations": lin.factorisations,
-                  "krylov_iterations": lin.krylov_iterations}
+                  "krylov_iterations": lin.krylov_iterations, "tries": tries,
+                  "rejected": rejections, "first_dtau": first_dtau, "last_dtau": dtau}
     if norm > tol:
         worst = _worst(prob, x)
-        raise SolverError(f"no steady state after {it} pseudo-time steps: {worst[0]} residual "
+        exc = SolverError(f"no steady state after {it} pseudo-time steps{where} ({tries} tries "
+                          f"of at most {max_iter}, {rejections} rejected): {worst[0]} residual "
                           f"{worst[1]:.3e} > tolerance {tol:g}", solution=sol)
+        mon.failed(stage, exc)
+        raise exc
+    mon.done(stage, sol)
     return sol
 
 
@@ -729,6 +822,11 @@ def prolong(coarse: FullProblem, xc: np.ndarray, fine: FullProblem) -> np.ndarra
     return fine.pack(u, v, w, p, s, f["yl"], f["yr"])
 
 
+def _next_dtau(sol: FullSolution, dtau0: float) -> float:
+    """The first pseudo-time step on the next (twice finer) grid of the sequence."""
+    return max(dtau0, 1e3)
+
+
 def grid_sequence(ny: int, nsigma: int, min_ny: int = 16, min_nsigma: int = 4) -> list:
     """Grids (ny, nsigma) from coarse to the requested one, halving while both stay above
     the minimum sizes (and stay integers)."""
@@ -737,6 +835,43 @@ def grid_sequence(ny: int, nsigma: int, min_ny: int = 16, min_nsigma: int = 4) -
            and levels[-1][0] // 2 >= min_ny and levels[-1][1] // 2 >= min_nsigma):
         levels.append((levels[-1][0] // 2, levels[-1][1] // 2))
     return levels[::-1]
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One solve of a run: a grid of the sequence (level of levels) at (eps, Fr, area);
+    ``continuation`` when those are an intermediate point of a continuation path rather
+    than the target."""
+
+    nsigma: int
+    ny: int
+    level: int
+    levels: int
+    epsilon: float
+    froude: float
+    area: float | None = None
+    continuation: bool = False
+
+    @property
+    def final_grid(self) -> bool:
+        return self.level == self.levels
+
+    @property
+    def kind(self) -> str:
+        """'coarse', 'continuation' (a point on the final grid) or 'final'."""
+        if not self.final_grid:
+            return "coarse"
+        return "continuation" if self.continuation else "final"
+
+    @property
+    def point(self) -> str:
+        a = "" if self.area is None else f", area {self.area:.4g}"
+        return f"(eps, Fr) = ({self.epsilon:.4g}, {self.froude:.4g}){a}"
+
+    def __str__(self) -> str:
+        g = (f"{'final' if self.final_grid else 'coarse'} grid {self.nsigma} x {self.ny} "
+             f"(nsigma x ny, {self.level} of {self.levels})")
+        return g + (f", continuation point {self.point}" if self.continuation else "")
 
 
 def _solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=None,
@@ -768,41 +903,75 @@ def _solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=No
 CONTINUATION_EPS = 0.02
 
 
-def _solve_continued(make, target: tuple, x0, half, easy_start, record, **kw) -> FullSolution:
+def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=None,
+                     start=None, **kw) -> FullSolution:
     """Solve make(eps, Fr, area) at ``target`` from x0 (area None: flux control); if that
     fails, by natural continuation from (min(eps, CONTINUATION_EPS), 0, flux control),
     started from the asymptotic solution there, along a straight path to the target (the
     area, if controlled, from the area of that first solution), the step halved on failure
-    and doubled on success. ``record`` receives the (eps, Fr) points passed. A path that
-    stalls raises SolverError saying where; its solution is the last state reached, with
-    its parameters in ``note``."""
+    and doubled on success. ``record`` receives the (eps, Fr) points passed; ``stage`` (a
+    Stage at the target) labels each solve. A path that stalls raises SolverError saying
+    where; its solution is the last state reached, with its parameters in ``note``.
+    ``start = (x, (eps, Fr, area))``, a state near the steady state at another point (from
+    a coarser grid), makes the path start there first, and from the easy end only if that
+    fails. SolverStopped (the wall-time limit) is never retried."""
     final = {k: v for k, v in kw.items() if k in ("on_good_state", "callback")}
     base = {k: v for k, v in kw.items() if k not in final}
     eps, fr, area = target
+
+    def label(e, f, a, cont=True):
+        if stage is None:
+            return ""
+        return Stage(stage.nsigma, stage.ny, stage.level, stage.levels, e, f, a, cont)
+
     try:
-        return _solve_level(make(eps, fr, area), x0, half, **base, **final)
+        return _solve_level(make(eps, fr, area), x0, half, stage=label(eps, fr, area, False),
+                            **base, **final)
+    except SolverStopped:
+        raise
     except SolverError as first:
-        eps0 = min(eps, CONTINUATION_EPS)
-        if eps0 == eps and fr == 0.0 and area is None:
-            raise
-        try:
-            sol = _solve_level(make(eps0, 0.0, None), easy_start(eps0), half, **base)
-        except SolverError:
-            raise first from None
+        eps0, fr0 = min(eps, CONTINUATION_EPS), 0.0
+        sol = None
+        if start is not None:
+            xs, (e_s, f_s, a_s) = start
+            try:
+                sol = _solve_level(make(e_s, f_s, a_s), xs, half, stage=label(e_s, f_s, a_s),
+                                   **base)
+                eps0, fr0 = e_s, f_s
+            except SolverStopped:
+                raise
+            except SolverError:
+                sol = None
+        if sol is None:
+            if eps0 == eps and fr == 0.0 and area is None:
+                raise
+            try:
+                sol = _solve_level(make(eps0, 0.0, None), easy_start(eps0), half,
+                                   stage=label(eps0, 0.0, None), **base)
+            except SolverStopped:
+                raise
+            except SolverError:
+                raise first from None
         a0 = sol.problem.area_of(sol.x) if area is not None else None
 
         def at(lam):
             a = None if area is None else a0 + lam * (area - a0)
-            return eps0 + lam * (eps - eps0), lam * fr, a
+            return eps0 + lam * (eps - eps0), fr0 + lam * (fr - fr0), a
 
         lam, dl, x = 0.0, 0.25, sol.x
-        record.append((eps0, 0.0))
+        record.append((eps0, fr0))
         while lam < 1.0:
             step = min(dl, 1.0 - lam)
             l2 = lam + step
             try:
-                sol = _solve_level(make(*at(l2)), x, half, **base,
-                                   **(final if l2 == 1.0 else {}))
+                sol = _solve_level(make(*at(l2)), x, half, stage=label(*at(l2), l2 < 1.0),
+                                   **base, **(final if l2 == 1.0 else {}))
+            except SolverStopped as exc:
+                if exc.solution is not None:
+                    exc.solution.note = (f"not a steady state: stopped during the solve at "
+                                         f"{label(*at(l2), True).point} from the steady state "
+                                         f"of the continuation at {label(*at(lam)).point}")
+                raise
             except SolverError:
                 dl = step / 2
                 if dl < 1.0 / 256:
@@ -813,8 +982,9 @@ def _solve_continued(make, target: tuple, x0, half, easy_start, record, **kw) ->
                     last = FullSolution(p1, x, 0, float(np.max(np.abs(p1.residual(x)))),
                                         p1.residual_norms(x), [], 0.0,
                                         note=f"steady state of the continuation at {where}")
+                    last.counts["point"] = (e1, f1, a1)
                     raise SolverError(
-                        f"{first}; continuation from (eps, Fr) = ({eps0:g}, 0) reached "
+                        f"{first}; continuation from (eps, Fr) = ({eps0:.4g}, {fr0:.4g}) reached "
                         f"{where} but no further: the steady branch may turn back there (no "
                         "steady state nearby)", solution=last) from None
                 continue
@@ -829,13 +999,16 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
                delta: float = 1e-6, tol: float = 1e-8, max_iter: int = 100,
                control: str = "flux", area: float | None = None, x0: np.ndarray | None = None,
                dtau0: float = 1.0, callback=None, on_good_state=None, sequence: bool = True,
-               krylov: bool = True, symmetry: bool | None = None) -> FullSolution:
+               krylov: bool = True, symmetry: bool | None = None,
+               monitor: Monitor | None = None) -> FullSolution:
     """Steady full solution, started from the asymptotic one (or from ``x0``).
 
     With ``sequence`` (and no ``x0``), coarser grids (halving ny and nsigma, down to 16 x 4)
     are solved first and each solution, interpolated, starts the next grid. ``symmetry``
     (default: whenever the channel is symmetric and ny is even) solves the left half with
-    exact mirror conditions.
+    exact mirror conditions. ``monitor`` (a Monitor) hears every stage and step, and may stop
+    the run (SolverStopped). A coarse grid without a steady state does not end the run: the
+    best state it reached starts the next grid.
     """
     t0 = time.perf_counter()
     if not channel.bounded:
@@ -865,36 +1038,79 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     prob = problem(ny, nsigma)
     levels = grid_sequence(ny, nsigma) if (sequence and x0 is None) else [(ny, nsigma)]
     coarse_steps = []
-    kw = dict(tol=tol, max_iter=max_iter, krylov=krylov)
+    coarse_failed = []
+    kw = dict(tol=tol, max_iter=max_iter, krylov=krylov, monitor=monitor)
     continued = []
     target = (epsilon, froude, area if control == "area" else None)
+
+    def stage(i, nyy, nn):
+        return Stage(nn, nyy, i + 1, len(levels), *target)
+
+    best_point = None  # where a failed coarse grid's continuation got to
+
     if x0 is None:
         x0 = initial_state(problem(*levels[0]), asym)
-        for nyy, nn in levels[:-1]:
+        for i, (nyy, nn) in enumerate(levels[:-1]):
             pc = problem(nyy, nn)
+            nxt = problem(*levels[i + 1])
             try:
-                sc = _solve_continued(lambda e, f, ar, a=nyy, b=nn: problem(a, b, e, f, ar),
-                                      target, x0, half(nyy),
-                                      lambda e, a=nyy, b=nn: easy_start(a, b, e), continued,
+                if coarse_failed:  # one direct try from the best state so far, no path
+                    sc = _solve_level(pc, x0, half(nyy), stage=stage(i, nyy, nn),
                                       dtau0=dtau0, **kw)
-            except SolverError as exc:  # keep the last good state, on the requested grid
+                else:
+                    sc = _solve_continued(lambda e, f, ar, a=nyy, b=nn: problem(a, b, e, f, ar),
+                                          target, x0, half(nyy),
+                                          lambda e, a=nyy, b=nn: easy_start(a, b, e), continued,
+                                          stage=stage(i, nyy, nn), dtau0=dtau0, **kw)
+            except SolverStopped as exc:  # keep the last good state, on the requested grid
                 last = None
                 if exc.solution is not None:
                     last = FullSolution(prob, prolong(pc, exc.solution.x, prob),
                                         exc.solution.iterations, exc.solution.residual,
-                                        exc.solution.norms, [], time.perf_counter() - t0)
-                raise SolverError(f"on the coarse grid {nn} x {nyy} (nsigma x ny) of the "
-                                  f"grid sequence: {exc}", solution=last) from exc
+                                        exc.solution.norms, [], time.perf_counter() - t0,
+                                        note=exc.solution.note or (
+                                            f"not a steady state: the state of the coarse grid "
+                                            f"{nn} x {nyy} (nsigma x ny) when the run stopped, "
+                                            "interpolated"))
+                raise SolverStopped(f"on the coarse grid {nn} x {nyy} (nsigma x ny) of the "
+                                    f"grid sequence: {exc}", solution=last) from exc
+            except SolverError as exc:
+                # a coarse grid may have no steady state where the finer ones have one (a
+                # turning point moves with the grid): go on with the best state reached (the
+                # last continuation point, else the start of this grid); the next coarse
+                # grids try the target once from it, the final grid with continuation
+                best = exc.solution.x if exc.solution is not None else x0
+                point = exc.solution.counts.get("point") if exc.solution is not None else None
+                if not (np.all(np.isfinite(best)) and _admissible(pc, best)):
+                    best, point = x0, None
+                coarse_failed.append((nyy, nn, str(exc)))
+                x0 = prolong(pc, best, nxt)
+                if point is not None:
+                    best_point = point
+                continue
             coarse_steps.append((nyy, nn, sc.iterations))
-            nxt = levels[levels.index((nyy, nn)) + 1]
-            x0 = prolong(pc, sc.x, problem(*nxt))
-            dtau0 = max(dtau0, 1e3)  # a close start: (nearly) Newton steps from the outset
-    sol = _solve_continued(lambda e, f, ar: problem(ny, nsigma, e, f, ar), target, x0,
-                           half(ny), lambda e: easy_start(ny, nsigma, e), continued,
-                           on_good_state=on_good_state, dtau0=dtau0, callback=callback, **kw)
+            x0 = prolong(pc, sc.x, nxt)
+            # a close start: (nearly) Newton steps from the outset, but no larger than the
+            # finer grid can take (its stiffness grows like 1/h^2): the previous grid's first
+            # accepted step, scaled by the ratio of the grid spacings squared
+            dtau0 = _next_dtau(sc, dtau0)
+    try:
+        sol = _solve_continued(lambda e, f, ar: problem(ny, nsigma, e, f, ar), target, x0,
+                               half(ny), lambda e: easy_start(ny, nsigma, e), continued,
+                               stage=stage(len(levels) - 1, ny, nsigma),
+                               on_good_state=on_good_state, dtau0=dtau0, callback=callback,
+                               start=None if best_point is None else (x0, best_point), **kw)
+    except SolverError as exc:
+        if coarse_failed and not isinstance(exc, SolverStopped):
+            nyy, nn, _ = coarse_failed[0]
+            raise type(exc)(f"{exc} (the coarse grid {nn} x {nyy} (nsigma x ny) had no "
+                            "steady state either)", solution=exc.solution) from exc
+        raise
     if continued:
         sol.counts["continuation"] = continued
     sol.asymptotic = asym
     sol.counts["coarse_grids"] = coarse_steps
+    if coarse_failed:
+        sol.counts["coarse_grids_failed"] = [(a, b) for a, b, _ in coarse_failed]
     sol.wall_time_s = time.perf_counter() - t0
     return sol

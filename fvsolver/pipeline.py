@@ -28,12 +28,13 @@ class Log:
             path.parent.mkdir(parents=True, exist_ok=True)
             self.fh = path.open("a", encoding="utf-8")
 
-    def __call__(self, msg: str) -> None:
+    def __call__(self, msg: str, terminal: bool = True) -> None:
+        """Write ``msg`` to log.txt, and to the terminal unless quiet or not ``terminal``."""
         if self.fh:
             self.fh.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} {msg}\n")
             self.fh.flush()
-        if not self.quiet:
-            print(msg, file=sys.stderr)
+        if terminal and not self.quiet:
+            print(msg, file=sys.stderr, flush=True)
 
     def close(self):
         if self.fh:
@@ -115,25 +116,99 @@ def run_asymptotic(case: Case, out: Path, log: Log, figures: bool | None = None)
     return sol
 
 
+#: a stage that has run this long shows its steps on the terminal too (log.txt has them all)
+LOUD_AFTER_S = 2.0
+
+
+def _whole(prob, x):
+    """(FullProblem, whole state) of a solve that may run on a HalfProblem."""
+    return getattr(prob, "full", prob), prob.expand(x)
+
+
 class Progress:
-    """Pseudo-time progress: residuals by block, wall time and an ETA from the recent rate."""
+    """What the full solver is doing, stage by stage (fvsolver.full.Monitor): one line per
+    stage (each grid of the sequence, each continuation point), every pseudo-time step and
+    rejected try in log.txt, and on the terminal for the final stage and for any stage that
+    runs longer than LOUD_AFTER_S; an ETA only while the residual falls at a useful rate
+    ("stalled" otherwise). It enforces ``max_wall_time_s`` and keeps the current state (for
+    a checkpoint on SIGINT or SIGTERM). ``on_done(stage, prob, x)`` hears every converged
+    stage with the whole state."""
 
-    def __init__(self, log: Log, tol: float):
+    def __init__(self, log: Log, tol: float, max_wall_time_s: float | None = None,
+                 on_done=None):
         self.log, self.tol = log, tol
+        self.max_wall_time_s = max_wall_time_s
+        self.on_done = on_done
+        self.t_run = time.perf_counter()
         self.points = []
+        self.current = None  # (stage, prob, x, step): the latest accepted state
+        self.label = None
+        self.loud = False
+        self.t_stage = self.t_run
 
-    def __call__(self, rep) -> None:
+    # ---- the Monitor interface ---------------------------------------------------------
+    def stage(self, label, prob, x) -> None:
+        self.label, self.points = label, []
+        self.t_stage = time.perf_counter()
+        self.loud = getattr(label, "kind", "final") == "final"
+        self.current = (label, prob, x, 0)
+        worst = max(prob.residual_norms(x).values())
+        self.log(f"{label}: solving from max residual {worst:.2e}", terminal=self.loud)
+
+    def _say(self, msg: str) -> None:
+        if not self.loud and time.perf_counter() - self.t_stage > LOUD_AFTER_S:
+            self.loud = True  # a slow stage: from now on its steps show on the terminal
+            if not self.log.quiet:
+                print(f"{self.label}: still solving ({time.perf_counter() - self.t_stage:.1f} s)",
+                      file=sys.stderr, flush=True)
+        self.log(msg, terminal=self.loud)
+
+    def step(self, label, prob, x, rep) -> None:
+        self.current = (label, prob, x, rep.iteration)
         worst = max(rep.norms.values())
         self.points.append((rep.wall_s, math.log10(max(worst, 1e-300))))
-        eta = ""
-        if len(self.points) >= 2:
-            (t1, l1), (t2, l2) = self.points[-2], self.points[-1]
-            rate = (l1 - l2) / max(t2 - t1, 1e-9)  # decades per second
-            if rate > 0 and worst > self.tol:
-                eta = f", ETA {max(l2 - math.log10(self.tol), 0.0) / rate:.1f} s"
         norms = " ".join(f"{k}={v:.2e}" for k, v in rep.norms.items())
-        self.log(f"  step {rep.iteration:3d}  dtau={rep.dtau:.2e}  {norms}  "
-                 f"({rep.wall_s:.2f} s{eta})")
+        self._say(f"  step {rep.iteration:3d}  dtau={rep.dtau:.2e}  {norms}  "
+                  f"({rep.wall_s:.2f} s{self._eta(worst)})")
+
+    def rejected(self, label, it, dtau, why) -> None:
+        self._say(f"  step {it:3d}  rejected at dtau={dtau:.2e} ({why}); retrying")
+
+    def done(self, label, sol) -> None:
+        c = sol.counts
+        self.log(f"{label}: converged in {sol.iterations} steps ({c.get('rejected', 0)} "
+                 f"rejected), max residual {sol.residual:.2e}, {sol.wall_time_s:.2f} s",
+                 terminal=getattr(label, "kind", "final") != "final" or self.loud)
+        if self.on_done is not None and label:
+            self.on_done(label, *_whole(sol.problem, sol.x))
+
+    def failed(self, label, exc) -> None:
+        self.log(f"{label}: no steady state: {exc}")
+
+    def expired(self):
+        if self.max_wall_time_s is None:
+            return None
+        elapsed = time.perf_counter() - self.t_run
+        if elapsed <= self.max_wall_time_s:
+            return None
+        return (f"solver.max_wall_time_s = {self.max_wall_time_s:g} s reached "
+                f"({elapsed:.1f} s)")
+
+    # ---- the ETA -----------------------------------------------------------------------
+    def _eta(self, worst: float) -> str:
+        """An ETA from the last few steps when the max residual falls by at least 0.05 decades
+        a step there, 'stalled' when it does not fall, nothing when it falls slowly."""
+        if worst <= self.tol or len(self.points) < 2:
+            return ""
+        pts = self.points[-4:]
+        drop = pts[0][1] - pts[-1][1]  # decades over the window
+        steps = len(pts) - 1
+        if drop <= 0.0:
+            return ", stalled"
+        if drop / steps < 0.05:
+            return ", slow"
+        rate = drop / max(pts[-1][0] - pts[0][0], 1e-9)  # decades per second
+        return f", ETA {max(pts[-1][1] - math.log10(self.tol), 0.0) / rate:.1f} s"
 
 
 def full_attributes(case: Case, sol, grid) -> dict:
@@ -160,13 +235,20 @@ def full_attributes(case: Case, sol, grid) -> dict:
 
 
 def run_full(case: Case, out: Path, log: Log, resume: bool = False):
-    """The full solver; ``solution.nc``, ``restart.nc`` checkpoints and figure 6 in ``out``."""
+    """The full solver; ``solution.nc``, ``restart.nc`` checkpoints and figure 6 in ``out``.
+
+    Every stage reports to ``log`` (Progress). ``restart.nc`` always names the case and the
+    stage of the state it holds: written at the start (stage "initial"), after every
+    converged coarse grid or continuation point, at every accepted step of the final solve,
+    on exit 3 and on SIGINT/SIGTERM (:class:`fvsolver.errors.Interrupted`, with a ``note``).
+    """
     if not case.channel.bounded:
         if resume:
             log("--resume: the flat bed is one column, solved directly (no checkpoint used)")
         return _run_flat(case, out, log)
-    from .full import FullProblem, solve_full
-    from .restart import read_restart, write_restart
+    from .errors import Interrupted
+    from .full import FullProblem, SolverStopped, prolong, solve_full
+    from .restart import STAGES, case_identity, check_identity, read_restart, write_restart
 
     solver = case.resolved["solver"]
     tol = solver["tolerance"]
@@ -174,42 +256,125 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
                        case.I_char, case.nsigma, case.ny, solver["regularisation"],
                        solver["control"], solver.get("area"))
     restart_path = out / "restart.nc"
+    identity = case_identity(case)
+    x0 = None
+    if resume:
+        x0, rattrs = read_restart(restart_path, prob)
+        differs = check_identity(rattrs, identity, restart_path)
+        kind = rattrs.get("stage", "")
+        note = f"; {rattrs['note']}" if "note" in rattrs else ""
+        log(f"resuming from {restart_path} (stage {kind or 'unknown'}: "
+            f"{rattrs.get('stage_detail', STAGES.get(kind, 'not recorded'))}; step "
+            f"{rattrs.get('iteration', '?')}, residual "
+            f"{float(rattrs.get('residual', float('nan'))):.3e}{note})")
+        for d in differs:
+            log(f"--resume: {d}")
+        if differs and "case_path" in rattrs:
+            log("--resume: the checkpoint is used as the starting state for these values "
+                "(continuation)")
+        if kind == "initial":
+            log("--resume: the checkpoint holds only the starting state of a run stopped "
+                "before its first solve ended; starting afresh (grid sequence)")
+            x0 = None
     stale = out / "solution.nc"
     if stale.exists():  # a failed run must not leave an earlier solution beside it
         stale.unlink()
         log(f"removed the previous {stale}")
-    x0 = None
-    if resume:
-        x0, rattrs = read_restart(restart_path, prob)
-        note = f"; {rattrs['note']}" if "note" in rattrs else ""
-        log(f"resuming from {restart_path} (step {rattrs.get('iteration', '?')}, residual "
-            f"{float(rattrs.get('residual', float('nan'))):.3e}{note})")
-    log(f"full: {case.nsigma} x {case.ny} (nsigma x ny), tolerance {tol:g}")
+    log(f"full: {case.nsigma} x {case.ny} (nsigma x ny), tolerance {tol:g}, wall-time limit "
+        f"{solver['max_wall_time_s']:g} s")
+
+    def save(x, it, stage, kind, note=None, converged=False):
+        r = float(np.max(np.abs(prob.residual(x))))
+        attrs = {"iteration": it, "residual": r, "case": case.directory.name, **identity,
+                 "stage": kind, "stage_detail": str(stage) if stage else STAGES[kind],
+                 "converged": int(converged)}
+        if note:
+            attrs["note"] = note
+        write_restart(restart_path, prob, x, attrs)
+
+    def on_final_grid(fp, x):
+        """x (of the problem fp) on the requested grid."""
+        if (fp.nsigma, fp.ny) == (prob.nsigma, prob.ny):
+            return x
+        return prolong(fp, x, prob)
+
+    wrote_initial = [resume and x0 is not None]
+
+    class _Progress(Progress):
+        def stage(self, label, p, x):
+            if not wrote_initial[0]:  # this run's checkpoint replaces any earlier one at once
+                wrote_initial[0] = True
+                fp, xf = _whole(p, x)
+                save(on_final_grid(fp, xf), 0, None, "initial",
+                     note="not a steady state: the starting state of this run")
+            super().stage(label, p, x)
+
+    def stage_done(stage, fp, x):
+        if stage.kind == "coarse":
+            save(on_final_grid(fp, x), 0, stage, "coarse",
+                 note=f"not a steady state on this grid: the converged state of the {stage}, "
+                      "interpolated")
+        elif stage.kind == "continuation":
+            save(x, 0, stage, "continuation",
+                 note=f"steady state of the continuation at {stage.point}, not of the case")
+
+    progress = _Progress(log, tol, solver["max_wall_time_s"], on_done=stage_done)
 
     def checkpoint(x, it):
-        r = float(np.max(np.abs(prob.residual(x))))
-        write_restart(restart_path, prob, x, {"iteration": it, "residual": r,
-                                              "case": case.directory.name})
+        save(x, it, progress.current[0] if progress.current else None, "final")
+
+    def save_current(note):
+        """The latest accepted state of whatever stage is running, on the requested grid."""
+        if progress.current is None:
+            return ""
+        stage, p, x, it = progress.current
+        fp, xf = _whole(p, x)
+        xf = on_final_grid(fp, xf)
+        if not np.all(np.isfinite(xf)):
+            return ""
+        kind = getattr(stage, "kind", "final")
+        save(xf, it, stage, kind, note=f"{note} at step {it} of the {stage}")
+        return f"; the current state is saved in {restart_path} (resume with --resume)"
 
     try:
         sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
                          ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
                          delta=solver["regularisation"], tol=tol,
                          max_iter=solver["max_iterations"], control=solver["control"],
-                         area=solver.get("area"), x0=x0, callback=Progress(log, tol),
+                         area=solver.get("area"), x0=x0, monitor=progress,
                          on_good_state=checkpoint)
+    except Interrupted as exc:
+        import signal
+
+        for sig in (signal.SIGINT, signal.SIGTERM):  # no second interrupt while saving
+            signal.signal(sig, signal.SIG_IGN)
+        where = ""
+        if progress.current is not None:
+            where = f" at step {progress.current[3]} of the {progress.current[0]}"
+        saved = save_current(f"not a steady state: interrupted by {exc.name}")
+        exc.message = f"interrupted by {exc.name}{where}{saved or '; nothing was saved'}"
+        log(exc.message)
+        raise
     except SolverError as exc:
         saved = ""
         if exc.solution is not None and np.all(np.isfinite(exc.solution.x)):
-            extra = {"note": exc.solution.note} if exc.solution.note else {}
-            write_restart(restart_path, prob, exc.solution.x,
-                          {"iteration": exc.solution.iterations,
-                           "residual": float(np.max(np.abs(prob.residual(exc.solution.x)))),
-                           "case": case.directory.name, **extra})
+            st = exc.solution.note or ""
+            kind = "final"
+            if "continuation" in st:
+                kind = "continuation"
+            elif "coarse grid" in st:
+                kind = "coarse"
+            stage = progress.current[0] if progress.current else None
+            note = st or f"not a steady state: the last good state when the run ended ({exc})"
+            save(exc.solution.x, exc.solution.iterations, stage, kind, note=note)
             saved = f"; the last good state is saved in {restart_path} (resume with --resume)"
             saved = _peak_hint(case, prob, exc.solution.x) + saved
-        raise SolverError(f"{exc}{saved}", solution=exc.solution) from exc
-    checkpoint(sol.x, sol.iterations)
+        cls = SolverStopped if isinstance(exc, SolverStopped) else SolverError
+        raise cls(f"{exc}{saved}", solution=exc.solution) from exc
+    save(sol.x, sol.iterations, None, "final", converged=True)
+    for nyy, nn in sol.counts.get("coarse_grids_failed", []):
+        log(f"full: the coarse grid {nn} x {nyy} (nsigma x ny) had no steady state; the finer "
+            "grids went on from the best state it reached")
     grid, fields = sol.fields()
     attrs = full_attributes(case, sol, grid)
     path = netcdf.write_fields(out / "solution.nc", grid.y, grid.sigma, grid.b, grid.s, fields,

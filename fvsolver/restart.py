@@ -83,3 +83,69 @@ def read_restart(path: Path, prob: FullProblem) -> tuple[np.ndarray, dict]:
         raise InputError("the checkpoint is not a usable state (contact lines out of order or "
                          "a column of zero or negative depth)", file=str(path), key="--resume")
     return x, attrs
+
+
+# ---- what a checkpoint holds: the case and the stage --------------------------------------
+#: resolved keys that may change on resume without changing the problem solved
+VOLATILE_KEYS = frozenset({"title", "solver.tolerance", "solver.max_iterations",
+                           "solver.max_wall_time_s", "solver.method", "output.figures"})
+
+#: what each stage of a checkpoint means for --resume
+STAGES = {
+    "initial": "the starting state of a run stopped before its first solve ended",
+    "coarse": "a coarse-grid state of the grid sequence, interpolated to this grid",
+    "continuation": "a steady state of a continuation point, not of the case",
+    "final": "a state of the final grid at the case's values",
+}
+
+
+def _flatten(resolved: dict) -> dict:
+    out = {}
+    for key, value in resolved.items():
+        if isinstance(value, dict) and key != "rheology":
+            for k, v in value.items():
+                out[f"{key}.{k}"] = v
+        elif key == "rheology":
+            for k, v in value.items():
+                out[f"rheology.{k}"] = v
+        else:
+            out[key] = value
+    return out
+
+
+def case_identity(case) -> dict:
+    """Attributes naming the case a checkpoint belongs to: the case file, its title, and a
+    hash of the resolved values that define the problem (VOLATILE_KEYS left out)."""
+    import hashlib
+    import json
+
+    values = {k: v for k, v in _flatten(case.resolved).items() if k not in VOLATILE_KEYS}
+    text = json.dumps(values, sort_keys=True, default=str)
+    return {"case_path": str(Path(case.file).resolve()), "case_title": case.title,
+            "case_hash": hashlib.sha256(text.encode()).hexdigest()[:16], "case_values": text}
+
+
+def check_identity(attrs: dict, identity: dict, path: Path) -> list[str]:
+    """Refuse (InputError) a checkpoint of another case; return the values that differ
+    (``key: checkpoint -> now``), empty when the checkpoint is of these very values."""
+    import json
+
+    if "case_path" not in attrs:
+        return ["the checkpoint carries no case identity (written by an older fvsolver): "
+                "its values cannot be compared"]
+    if attrs["case_path"] != identity["case_path"]:
+        raise InputError(
+            f"the checkpoint belongs to another case: {attrs['case_path']} "
+            f"({attrs.get('case_title', '')!r}), this run is {identity['case_path']} "
+            f"({identity['case_title']!r}); allowed: a checkpoint written by this case (run "
+            "without --resume to start afresh)", file=str(path), key="--resume")
+    if attrs.get("case_hash") == identity["case_hash"]:
+        return []
+    try:
+        old = json.loads(attrs.get("case_values", "{}"))
+    except ValueError:
+        old = {}
+    new = json.loads(identity["case_values"])
+    return [f"{k}: {old.get(k, '(unset)')!r} in the checkpoint, {new.get(k, '(unset)')!r} now"
+            for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)] or [
+        "the case values differ from the checkpoint's (not comparable in detail)"]
