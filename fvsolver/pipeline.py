@@ -359,12 +359,10 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
         saved = ""
         if exc.solution is not None and np.all(np.isfinite(exc.solution.x)):
             st = exc.solution.note or ""
-            kind = "final"
-            if "continuation" in st:
-                kind = "continuation"
-            elif "coarse grid" in st:
-                kind = "coarse"
-            stage = progress.current[0] if progress.current else None
+            stage = progress.current[0] if progress.current else None  # where it ended
+            kind = getattr(stage, "kind", "final")
+            if "continuation" in st and kind == "final":
+                kind = "continuation"  # the last point of a path that went no further
             note = st or f"not a steady state: the last good state when the run ended ({exc})"
             save(exc.solution.x, exc.solution.iterations, stage, kind, note=note)
             saved = f"; the last good state is saved in {restart_path} (resume with --resume)"
