@@ -31,6 +31,7 @@ from .channel import Channel
 from .errors import InputError, SolverError
 from .kernels import full as kfull
 from .rheology import Rheology
+from .wellposed import static_zones_expected, threshold_margin
 
 #: offsets (k_row - k_col, j_row - j_col) through which each unknown reaches the residual
 #: rows (min, max in k; min, max in j), measured from a dense finite-difference Jacobian
@@ -851,6 +852,8 @@ class Stage:
     froude: float
     area: float | None = None
     continuation: bool = False
+    #: a rung of the regularisation ladder above the case's delta (None: the case's delta)
+    regularisation: float | None = None
 
     @property
     def final_grid(self) -> bool:
@@ -861,17 +864,23 @@ class Stage:
         """'coarse', 'continuation' (a point on the final grid) or 'final'."""
         if not self.final_grid:
             return "coarse"
-        return "continuation" if self.continuation else "final"
+        return ("continuation" if (self.continuation or self.regularisation is not None)
+                else "final")
 
     @property
     def point(self) -> str:
         a = "" if self.area is None else f", area {self.area:.4g}"
-        return f"(eps, Fr) = ({self.epsilon:.4g}, {self.froude:.4g}){a}"
+        d = "" if self.regularisation is None else f", regularisation {self.regularisation:.0e}"
+        return f"(eps, Fr) = ({self.epsilon:.4g}, {self.froude:.4g}){a}{d}"
 
     def __str__(self) -> str:
         g = (f"{'final' if self.final_grid else 'coarse'} grid {self.nsigma} x {self.ny} "
              f"(nsigma x ny, {self.level} of {self.levels})")
-        return g + (f", continuation point {self.point}" if self.continuation else "")
+        if self.continuation:
+            return g + f", continuation point {self.point}"
+        if self.regularisation is not None:
+            return g + f", regularisation ladder at delta = {self.regularisation:.0e}"
+        return g
 
 
 def _solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=None,
@@ -904,7 +913,7 @@ CONTINUATION_EPS = 0.02
 
 
 def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=None,
-                     start=None, **kw) -> FullSolution:
+                     start=None, continuation: bool = True, **kw) -> FullSolution:
     """Solve make(eps, Fr, area) at ``target`` from x0 (area None: flux control); if that
     fails, by natural continuation from (min(eps, CONTINUATION_EPS), 0, flux control),
     started from the asymptotic solution there, along a straight path to the target (the
@@ -922,7 +931,8 @@ def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=No
     def label(e, f, a, cont=True):
         if stage is None:
             return ""
-        return Stage(stage.nsigma, stage.ny, stage.level, stage.levels, e, f, a, cont)
+        return Stage(stage.nsigma, stage.ny, stage.level, stage.levels, e, f, a, cont,
+                     stage.regularisation)
 
     try:
         return _solve_level(make(eps, fr, area), x0, half, stage=label(eps, fr, area, False),
@@ -930,6 +940,8 @@ def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=No
     except SolverStopped:
         raise
     except SolverError as first:
+        if not continuation:  # a close start that failed: no path from the easy end
+            raise
         eps0, fr0 = min(eps, CONTINUATION_EPS), 0.0
         sol = None
         if start is not None:
@@ -994,13 +1006,105 @@ def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=No
         return sol
 
 
+#: the regularisation ladder starts here (decades down to the case's delta)
+LADDER_START = 1e-3
+def regularisation_ladder(delta: float) -> list[float]:
+    """LADDER_START, then decades down to (and ending at) ``delta``."""
+    out, d = [], LADDER_START
+    while d > delta * (1 + 1e-9) and d > 1e-9:  # delta = 0 ends the decades at 1e-9
+        out.append(d)
+        d /= 10.0
+    return out + [delta]
+
+
 def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: float,
                froude: float = 0.0, ny: int = 32, nsigma: int = 16, I_char: float | None = None,
                delta: float = 1e-6, tol: float = 1e-8, max_iter: int = 100,
                control: str = "flux", area: float | None = None, x0: np.ndarray | None = None,
                dtau0: float = 1.0, callback=None, on_good_state=None, sequence: bool = True,
                krylov: bool = True, symmetry: bool | None = None,
-               monitor: Monitor | None = None) -> FullSolution:
+               monitor: Monitor | None = None, ladder: bool | None = None) -> FullSolution:
+    """Steady full solution; :func:`_solve_full_at` at ``delta``, or by the regularisation
+    ladder.
+
+    A law with a yield stress ratio (mu1(0) > 0: Jop, constant, linear) on a slope just above
+    its flow threshold has static zones near the contact lines, where |D| -> 0 and the
+    regularised stress mu1 p D/sqrt(|D|^2 + delta^2) is a viscous fluid of viscosity
+    mu1 p/delta: at delta = 1e-6 no step from the asymptotic start converges. The ladder
+    solves at delta = 1e-3 first (with the grid sequence), then at each decade down to
+    ``delta`` from the previous state (measured: theta = 20 deg on the reference laws, 64x16,
+    converges at every rung; the width 1.7615, 1.7736, 1.7741, 1.7741 at delta = 1e-3 ... 1e-6).
+    ``ladder``: True always, False never, None (default) when static zones are expected
+    (:func:`static_zones_expected`), and as a second try after a failure for any law with a
+    yield stress ratio. A rung that fails raises SolverError whose solution is the steady
+    state of the last rung reached.
+    """
+    args = dict(froude=froude, ny=ny, nsigma=nsigma, I_char=I_char, tol=tol,
+                max_iter=max_iter, control=control, area=area, dtau0=dtau0, callback=callback,
+                on_good_state=on_good_state, sequence=sequence, krylov=krylov,
+                symmetry=symmetry, monitor=monitor)
+    rungs = regularisation_ladder(delta)
+    use = ladder if ladder is not None else static_zones_expected(rheology, theta)
+    if len(rungs) == 1 or ladder is False or (not use and x0 is not None):
+        return _solve_full_at(channel, rheology, theta, epsilon, delta=delta, x0=x0, **args)
+    if not use:
+        try:
+            return _solve_full_at(channel, rheology, theta, epsilon, delta=delta, x0=x0, **args)
+        except SolverStopped:
+            raise
+        except SolverError as exc:
+            if threshold_margin(rheology, theta) is None:
+                raise
+            first = exc
+    else:
+        first = None
+    t0 = time.perf_counter()
+    sol, x = None, x0
+    for k, d in enumerate(rungs):
+        rung = None if d == delta else d
+        try:
+            sol = _solve_full_at(channel, rheology, theta, epsilon, delta=d, x0=x,
+                                 rung=rung, **{**args, "sequence": sequence and x is None,
+                                               "callback": callback if rung is None else None,
+                                               "on_good_state": (on_good_state if rung is None
+                                                                 else None),
+                                               "continuation": x is None})
+        except SolverStopped:
+            raise
+        except SolverError as exc:
+            m = threshold_margin(rheology, theta)
+            why = (f"the slope is {100 * m:.3g} % above the flow threshold mu1(0)/C(0) = "
+                   f"{float(rheology.mu1(0.0) / rheology.C(0.0)):.4g} of these laws, so "
+                   "static zones are expected near the contact lines, where the regularised "
+                   "stress is a fluid of viscosity mu1 p/delta" if m is not None else
+                   "the regularisation ladder")
+            if sol is None:  # not even the first rung: the first error says most
+                raise (exc if first is None else first) from None
+            last = dict(sol.counts)
+            raise SolverError(
+                f"{exc} (regularisation ladder: {why}; converged at delta = "
+                f"{rungs[k - 1]:.0e}, not at {d:.0e}: the state at {rungs[k - 1]:.0e} is kept; "
+                "use a larger [solver] regularisation, or mu1 = barker-gray, regularised at "
+                "low I)", solution=FullSolution(sol.problem, sol.x, sol.iterations,
+                                                sol.residual, sol.norms, sol.history,
+                                                sol.wall_time_s, counts=last,
+                                                note=f"not a steady state of the case: the "
+                                                     f"steady state at regularisation "
+                                                     f"{rungs[k - 1]:.0e}")) from exc
+        x = sol.x
+    sol.counts["regularisation_ladder"] = rungs
+    sol.wall_time_s = time.perf_counter() - t0
+    return sol
+
+
+def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: float,
+                   froude: float = 0.0, ny: int = 32, nsigma: int = 16,
+                   I_char: float | None = None, delta: float = 1e-6, tol: float = 1e-8,
+                   max_iter: int = 100, control: str = "flux", area: float | None = None,
+                   x0: np.ndarray | None = None, dtau0: float = 1.0, callback=None,
+                   on_good_state=None, sequence: bool = True, krylov: bool = True,
+                   symmetry: bool | None = None, monitor: Monitor | None = None,
+                   rung: float | None = None, continuation: bool = True) -> FullSolution:
     """Steady full solution, started from the asymptotic one (or from ``x0``).
 
     With ``sequence`` (and no ``x0``), coarser grids (halving ny and nsigma, down to 16 x 4)
@@ -1044,7 +1148,7 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     target = (epsilon, froude, area if control == "area" else None)
 
     def stage(i, nyy, nn):
-        return Stage(nn, nyy, i + 1, len(levels), *target)
+        return Stage(nn, nyy, i + 1, len(levels), *target, regularisation=rung)
 
     best_point = None  # where a failed coarse grid's continuation got to
 
@@ -1099,7 +1203,8 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
                                half(ny), lambda e: easy_start(ny, nsigma, e), continued,
                                stage=stage(len(levels) - 1, ny, nsigma),
                                on_good_state=on_good_state, dtau0=dtau0, callback=callback,
-                               start=None if best_point is None else (x0, best_point), **kw)
+                               start=None if best_point is None else (x0, best_point),
+                               continuation=continuation, **kw)
     except SolverError as exc:
         if coarse_failed and not isinstance(exc, SolverStopped):
             nyy, nn, _ = coarse_failed[0]

@@ -45,6 +45,26 @@ TARGET_RESERVE = 0.05
 _N_GRID = 6001
 
 
+#: static zones are expected where mu1(0)/C(0) is within this fraction below tan(theta)
+STATIC_MARGIN = 0.10
+
+
+def threshold_margin(rheology: Rheology, theta: float) -> float | None:
+    """1 - mu1(0)/(C(0) tan theta): how far the slope is above the flow threshold of a law
+    with a yield stress ratio mu1(0) > 0 (None for a law without one, e.g. Barker-Gray)."""
+    mu0, c0 = float(rheology.mu1(0.0)), float(rheology.C(0.0))
+    if not (mu0 > 0 and c0 > 0):
+        return None
+    return 1.0 - mu0 / (c0 * math.tan(theta))
+
+
+def static_zones_expected(rheology: Rheology, theta: float) -> bool:
+    """A yield stress ratio mu1(0)/C(0) within STATIC_MARGIN below tan(theta): near the
+    contact lines the finite-eps stress ratio drops below it and the grains stop there."""
+    m = threshold_margin(rheology, theta)
+    return m is not None and m < STATIC_MARGIN
+
+
 def first_order_criterion(law: Law, inertial) -> np.ndarray:
     """Barker & Gray's F(I) = 4x^2 - 4x + mu^2 (1 - x/2)^2, x = I mu'/mu: < 0 is well-posed."""
     i = np.asarray(inertial, dtype=float)
@@ -122,7 +142,14 @@ class Analysis:
         bg = (f"Barker-Gray first-order criterion for mu1: well-posed for I in {win}; I0 is "
               f"{'inside' if self.i0_in_window() else 'outside'} (diagnostic, written per "
               "cell as ill_posed in solution.nc)")
-        return f"{head}; {verdict}.\n{bg}"
+        m = self.margin
+        stat = "" if m is None else (
+            f"\nflow threshold mu1(0)/C(0) = {math.tan(self.theta) * (1 - m):.4g}: the slope is "
+            f"{100 * m:.3g} % above it" + (
+                "; static zones expected (the grains stop where lateral shear lowers the basal "
+                "stress ratio below it): the full solver continues in the regularisation from "
+                "1e-3 down to the case's value" if m < STATIC_MARGIN else ""))
+        return f"{head}; {verdict}.\n{bg}{stat}"
 
     def reason(self) -> str:
         t = math.tan(self.theta)
@@ -147,6 +174,7 @@ class Analysis:
                 "command)")
 
     _laws_text: str = ""
+    margin: float | None = None  # threshold_margin of the laws at theta
 
 
 def _ratio(rheology: Rheology, theta: float, i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -237,4 +265,5 @@ def analyse(rheology: Rheology, theta: float, i0: float, suggest: bool = True) -
     laws = ", ".join(f"{k} = {getattr(rheology, k).to_dict()}" for k in ("mu1", "N1", "N2"))
     return Analysis(theta=theta, I0=i0, I_peak=i_peak, ratio_peak=r_peak, I_fall=i_fall,
                     I_C_zero=i_c_zero, ratio_cap=r_cap, ratio_min_tail=r_tail, fixes=fixes,
-                    window=tuple(first_order_window(rheology.mu1)), _laws_text=laws)
+                    window=tuple(first_order_window(rheology.mu1)), _laws_text=laws,
+                    margin=threshold_margin(rheology, theta))
