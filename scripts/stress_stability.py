@@ -147,9 +147,15 @@ def matrix(seed: int = 20261215) -> list[dict]:
     return runs
 
 
+#: the solver's own wall-time limit, set below the process limit: a run past the process
+#: limit did not respect it (a hang)
+WALL = {"s": 240.0}
+
+
 def _cmd(case, out, sets, resume=False):
     cmd = [sys.executable, "-m", "fvsolver", "run", str(ROOT / "cases" / case), "--out",
-           str(out), "--quiet", "--set", "output.figures=false"]
+           str(out), "--quiet", "--set", "output.figures=false", "--set",
+           f"solver.max_wall_time_s={WALL['s']}"]
     for s in sets:
         cmd += ["--set", s]
     return cmd + (["--resume"] if resume else [])
@@ -251,7 +257,7 @@ def write_md(rows, path, args, wall):
         "# Robustness: the stability stress test",
         "",
         f"Made by `python scripts/stress_stability.py --workers {args.workers} --timeout "
-        f"{args.timeout:g}` on {date.today()} ({platform.machine()}, {os.cpu_count()} cores, "
+        f"{args.timeout:g}` (the solver's own limit `max_wall_time_s = {WALL['s']:g}`) on {date.today()} ({platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}); {len(rows)} runs in {wall / 60:.1f} min. Every "
         "run is a separate `fvsolver run` process; the outcome kinds and the checks of a "
         "converged run are defined in the script's docstring.",
@@ -298,6 +304,7 @@ def main():
     if args.only:
         keep = {int(v) for v in args.only.split(",")}
         runs = [r for r in runs if r["id"] in keep]
+    WALL["s"] = max(args.timeout - 60.0, 0.5 * args.timeout)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows, t0 = [], time.perf_counter()
