@@ -269,6 +269,11 @@ def write_md(rows, path, args, wall):
         f"**Converged fraction** of the runs where a steady state may exist (all but the "
         f"refused): {count['converged']} / {exists} = {100 * frac:.1f} %.",
         "",
+    ]
+    notes = ROOT / "docs" / "robustness-notes.md"
+    if notes.exists():  # the explanation of each failure kind, written after reading the runs
+        lines += [notes.read_text().strip(), ""]
+    lines += [
         "## Every run that did not converge",
         "",
         "| id | scene | grid | outcome | wall s | message |",
