@@ -121,7 +121,7 @@ def test_nonzero_n2_drives_a_secondary_flow_and_a_raised_centre():
     assert w_centre < 0  # N2 < 0: the vortices go down at the centre (design fact 3)
 
 
-def _mms_solve(m, n, ny):
+def _mms_solve(m, n, ny, max_iter=40):
     from .mms_full import DELTA, EPS, FROUDE
     from .mms_full import THETA as MTHETA
 
@@ -131,7 +131,7 @@ def _mms_solve(m, n, ny):
     # the strong secondary flow (max v = 0.35 max u) is out of reach from v = w = 0 in 40
     # tries: start at the exact fields, so the test measures the discrete fixed point
     x0 = prob.pack(ex["u"], ex["v"], ex["w"], ex["p"], ex["s"], ex["yl"], ex["yr"])
-    sol = pseudo_time(prob, x0, tol=1e-11, max_iter=40)
+    sol = pseudo_time(prob, x0, tol=1e-11, max_iter=max_iter)
     st = sol.state
     err = {k: float(np.max(np.abs(st[k] - ex[k]))) for k in ("u", "v", "w", "p", "s")}
     err["contact lines"] = max(abs(st["yl"] - ex["yl"]), abs(st["yr"] - ex["yr"]))
@@ -141,9 +141,9 @@ def _mms_solve(m, n, ny):
 MMS_GRIDS = ((16, 8), (32, 16), (64, 32))  # (ny, nsigma)
 
 
-def mms_orders(m) -> tuple[dict, dict]:
+def mms_orders(m, max_iter=40) -> tuple[list, dict]:
     """Max-norm errors on MMS_GRIDS and the observed orders between successive grids."""
-    errs = [_mms_solve(m, n, ny) for ny, n in MMS_GRIDS]
+    errs = [_mms_solve(m, n, ny, max_iter) for ny, n in MMS_GRIDS]
     orders = {key: [math.log2(errs[i][key] / errs[i + 1][key]) for i in range(2)]
               for key in errs[0]}
     return errs, orders
