@@ -257,7 +257,8 @@ def write_md(rows, path, args, wall):
         "# Robustness: the stability stress test",
         "",
         f"Made by `python scripts/stress_stability.py --workers {args.workers} --timeout "
-        f"{args.timeout:g}` (the solver's own limit `max_wall_time_s = {WALL['s']:g}`) on {date.today()} ({platform.machine()}, {os.cpu_count()} cores, "
+        f"{args.timeout:g}` (the solver's own limit `max_wall_time_s = {WALL['s']:g}`) on "
+        f"{date.today()} ({platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}); {len(rows)} runs in {wall / 60:.1f} min. Every "
         "run is a separate `fvsolver run` process; the outcome kinds and the checks of a "
         "converged run are defined in the script's docstring.",
