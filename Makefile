@@ -28,3 +28,4 @@ lint: $(STAMP)
 
 clean:
 	rm -rf $(VENV) cases/*/output .pytest_cache
+	find fvsolver tests -name '*.nbi' -delete -o -name '*.nbc' -delete  # numba caches

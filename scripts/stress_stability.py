@@ -140,6 +140,8 @@ def matrix(seed: int = 20261215) -> list[dict]:
             mu1=mu1))
     for k, r in enumerate(runs):
         r["id"] = k
+        if r["grid"] == "512x128":  # ~100 s and ~14 GB alone: its own, longer limit
+            r["timeout"] = 900.0
         if r["eps"] is None:  # dimensional shipped cases: keep their own flow and laws
             r["sets"] = [s for s in r["sets"] if s.startswith("grid.")]
             r["eps"] = r["theta"] = r["Fr"] = ""
@@ -152,10 +154,10 @@ def matrix(seed: int = 20261215) -> list[dict]:
 WALL = {"s": 240.0}
 
 
-def _cmd(case, out, sets, resume=False):
+def _cmd(case, out, sets, resume=False, wall=None):
     cmd = [sys.executable, "-m", "fvsolver", "run", str(ROOT / "cases" / case), "--out",
            str(out), "--quiet", "--set", "output.figures=false", "--set",
-           f"solver.max_wall_time_s={WALL['s']}"]
+           f"solver.max_wall_time_s={wall or WALL['s']}"]
     for s in sets:
         cmd += ["--set", s]
     return cmd + (["--resume"] if resume else [])
@@ -190,6 +192,7 @@ def check_solution(path: Path, symmetric: bool, control_area: bool) -> list[str]
 
 
 def execute(run: dict, timeout: float) -> dict:
+    timeout = run.get("timeout", timeout)
     sym = run["shape"] in ("parabola", "quartic", "cosine", "cosine-1.5", "power-3")
     out = dict(run)
     with tempfile.TemporaryDirectory() as tmp:
@@ -203,7 +206,8 @@ def execute(run: dict, timeout: float) -> dict:
                 base = scene("start", **other)
                 subprocess.run(_cmd(run["case"], tmp, base["sets"]), capture_output=True,
                                timeout=timeout)
-            proc = subprocess.run(_cmd(run["case"], tmp, run["sets"], bool(run["start"])),
+            wall = timeout - 60.0 if "timeout" in run else None
+            proc = subprocess.run(_cmd(run["case"], tmp, run["sets"], bool(run["start"]), wall),
                                   capture_output=True, text=True, timeout=timeout)
             rc = proc.returncode
             lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
@@ -259,7 +263,8 @@ def write_md(rows, path, args, wall):
         f"Made by `python scripts/stress_stability.py --workers {args.workers} --timeout "
         f"{args.timeout:g}` (the solver's own limit `max_wall_time_s = {WALL['s']:g}`) on "
         f"{date.today()} ({platform.machine()}, {os.cpu_count()} cores, "
-        f"Python {platform.python_version()}); {len(rows)} runs in {wall / 60:.1f} min. Every "
+        f"Python {platform.python_version()}); {len(rows)} runs (the last invocation: "
+        f"{wall / 60:.1f} min{', an update of some rows' if args.update else ''}). Every "
         "run is a separate `fvsolver run` process; the outcome kinds and the checks of a "
         "converged run are defined in the script's docstring.",
         "",
@@ -301,6 +306,8 @@ def main():
     ap.add_argument("--only", type=str, default="", help="comma-separated run ids")
     ap.add_argument("--out", default=str(ROOT / "docs"))
     ap.add_argument("--list", action="store_true", help="print the matrix and stop")
+    ap.add_argument("--update", action="store_true",
+                    help="with --only: rerun those ids and keep the other rows of the table")
     args = ap.parse_args()
     runs = matrix()
     if args.list:
@@ -314,6 +321,13 @@ def main():
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows, t0 = [], time.perf_counter()
+    kept = []
+    if args.update and (out / "robustness.csv").exists():  # rerun some ids, keep the rest
+        ids = {r["id"] for r in runs}
+        with (out / "robustness.csv").open() as fh:
+            kept = [dict(r, id=int(r["id"])) for r in csv.DictReader(fh)
+                    if int(r["id"]) not in ids]
+
     with ThreadPoolExecutor(args.workers) as pool:
         for k, row in enumerate(pool.map(lambda r: execute(r, args.timeout), runs)):
             rows.append(row)
@@ -321,8 +335,8 @@ def main():
                   f"{row['outcome']} ({row['wall_s']} s) {row['checks']} "
                   f"{row['message'][:160] if row['outcome'] != 'converged' else ''}",
                   flush=True)
-            write_csv(rows, out / "robustness.csv")
-    write_md(rows, out / "robustness.md", args, time.perf_counter() - t0)
+            write_csv(kept + rows, out / "robustness.csv")
+    write_md(kept + rows, out / "robustness.md", args, time.perf_counter() - t0)
     print(f"wrote {out / 'robustness.md'}")
 
 
