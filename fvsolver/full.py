@@ -1008,6 +1008,8 @@ def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=No
 
 #: the regularisation ladder starts here (decades down to the case's delta)
 LADDER_START = 1e-3
+#: after a failure, the ladder is tried for yield laws at most this far above the threshold
+LADDER_RETRY_MARGIN = 0.25
 def regularisation_ladder(delta: float) -> list[float]:
     """LADDER_START, then decades down to (and ending at) ``delta``."""
     out, d = [], LADDER_START
@@ -1035,8 +1037,8 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     ``delta`` from the previous state (measured: theta = 20 deg on the reference laws, 64x16,
     converges at every rung; the width 1.7615, 1.7736, 1.7741, 1.7741 at delta = 1e-3 ... 1e-6).
     ``ladder``: True always, False never, None (default) when static zones are expected
-    (:func:`static_zones_expected`), and as a second try after a failure for any law with a
-    yield stress ratio. A rung that fails raises SolverError whose solution is the steady
+    (:func:`static_zones_expected`), and as a second try after a failure for a law with a
+    yield stress ratio at most LADDER_RETRY_MARGIN above its threshold. A rung that fails raises SolverError whose solution is the steady
     state of the last rung reached.
     """
     args = dict(froude=froude, ny=ny, nsigma=nsigma, I_char=I_char, tol=tol,
@@ -1053,7 +1055,8 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
         except SolverStopped:
             raise
         except SolverError as exc:
-            if threshold_margin(rheology, theta) is None:
+            m = threshold_margin(rheology, theta)
+            if m is None or m > LADDER_RETRY_MARGIN:  # far above the threshold: not the yield
                 raise
             first = exc
     else:
