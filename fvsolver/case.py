@@ -196,6 +196,8 @@ class Case:
     steady: SteadyState
     scales: Scales | None
     I_char_note: str = "mu1^-1(tan theta), eq. (3.15)"
+    #: the ``--set`` overrides load_case applied, in order (recorded in every output's history)
+    overrides: tuple[str, ...] = ()
     _admissibility: object = field(default=None, repr=False, compare=False)
 
     @property
@@ -283,7 +285,9 @@ def load_case(directory: str | Path, overrides: list[str] | None = None) -> Case
         raise InputError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=file) from None
     try:
         data = apply_overrides(data, overrides or [])
-        return _resolve(data, directory, file)
+        case = _resolve(data, directory, file)
+        case.overrides = tuple(overrides or ())
+        return case
     except InputError as exc:
         if exc.file is None:
             exc.file = file

@@ -1,9 +1,15 @@
 """CF-1.11 netCDF output, written atomically (temporary file, then rename).
 
-Layout (interface.md): dimensions ``(sigma, y)``; coordinate variables ``y(y)`` and
-``sigma(sigma)``; the auxiliary coordinate ``z(sigma, y)`` (``coordinates = "z y"`` on every
-field); ``b(y)``, ``s(y)``; fields on ``(sigma, y)``. All values are dimensionless in the
-paper's scaling (3.19)-(3.22).
+Layout: dimensions ``(sigma, xi)``; coordinate variables ``xi(xi)``, the wetted-width
+coordinate ``(y - y_left) / (y_right - y_left)`` of the column centres, and ``sigma(sigma)``;
+the auxiliary coordinates ``y(xi)`` (cross-stream position) and ``z(sigma, xi)``
+(``coordinates = "z y"`` on every field); ``b(xi)``, ``s(xi)``; fields on ``(sigma, xi)``.
+
+Every file of a case and grid (solution, asymptotic, difference) has the same ``xi`` and
+``sigma`` values, bit for bit, so xarray arithmetic between them aligns on the full grid
+(``y`` and ``z`` differ between the files and xarray drops them from the result). Until
+0.1.0 the dimension was ``y`` with ``y(y)`` its coordinate (interface.md); the values of
+``y`` are unchanged. All values are dimensionless in the paper's scaling (3.19)-(3.22).
 """
 
 from __future__ import annotations
@@ -49,10 +55,35 @@ def history_line(argv: list[str] | None = None) -> str:
     return f"{stamp} fvsolver {' '.join(args)}".rstrip()
 
 
+def column_xi(y: np.ndarray, y_left: float, y_right: float) -> np.ndarray:
+    """xi = (y - y_left) / (y_right - y_left) of column centres; the exact centres
+    (j + 1/2) / ny of a uniform xi grid where y is one to rounding (every fvsolver grid), so
+    that files of one grid share their xi values bit for bit."""
+    y = np.asarray(y, dtype=float)
+    xi = (y - y_left) / (y_right - y_left)
+    uniform = (np.arange(y.size) + 0.5) / y.size
+    return uniform if np.allclose(xi, uniform, rtol=0.0, atol=1e-9) else xi
+
+
 def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarray,
-                 s: np.ndarray, fields: dict[str, np.ndarray], attrs: dict) -> Path:
-    """Write one solution file atomically; ``fields`` maps names to (sigma, y) arrays."""
+                 s: np.ndarray, fields: dict[str, np.ndarray], attrs: dict,
+                 xi: np.ndarray | None = None) -> Path:
+    """Write one solution file atomically; ``fields`` maps names to (sigma, xi) arrays.
+
+    ``xi`` defaults to :func:`column_xi` of ``y`` with the contact lines ``attrs["y_left"]``
+    and ``attrs["y_right"]``, or, without them, half a column beyond the outer centres.
+    """
     path = Path(path)
+    if xi is None:
+        if "y_left" in attrs and "y_right" in attrs:
+            xi = column_xi(y, float(attrs["y_left"]), float(attrs["y_right"]))
+        else:
+            yy = np.asarray(y, dtype=float)
+            half = 0.5 * (yy[-1] - yy[0]) / max(yy.size - 1, 1) if yy.size > 1 else 0.5
+            xi = column_xi(yy, yy[0] - half, yy[-1] + half)
+    xi = np.asarray(xi, dtype=float)
+    if xi.shape != np.shape(y):
+        raise ValueError(f"{path.name}: xi has shape {xi.shape}, y has {np.shape(y)}")
     for name, arr in fields.items():
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"refusing to write {path.name}: field {name} has NaN or Inf")
@@ -63,8 +94,16 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
         for key, value in attrs.items():
             ds.setncattr(key, _attr(value))
         ds.createDimension("sigma", sigma.size)
-        ds.createDimension("y", y.size)
-        v = ds.createVariable("y", "f8", ("y",))
+        ds.createDimension("xi", xi.size)
+        v = ds.createVariable("xi", "f8", ("xi",))
+        v.long_name = ("wetted-width coordinate xi = (y - y_left) / (y_right - y_left) of the "
+                       "column centres")
+        v.units = "1"
+        v.axis = "X"
+        v.comment = ("0 at the left contact line, 1 at the right one; the same values in "
+                     "every file of a case and grid, so files compare at equal (xi, sigma)")
+        v[:] = xi
+        v = ds.createVariable("y", "f8", ("xi",))
         v.long_name = "cross-stream position of the column centres, in units of W"
         v.units = "1"
         v[:] = y
@@ -76,13 +115,13 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
         v.comment = "0 on the base, 1 on the free surface"
         v[:] = sigma
         z = b[None, :] + sigma[:, None] * (s - b)[None, :]
-        v = ds.createVariable("z", "f8", ("sigma", "y"))
+        v = ds.createVariable("z", "f8", ("sigma", "xi"))
         v.long_name = "height normal to the slope, in units of H"
         v.units = "1"
         v[:] = z
         for name, long_name in (("b", "channel base height b(y), in units of H"),
                                 ("s", "free-surface height s(y), in units of H")):
-            v = ds.createVariable(name, "f8", ("y",))
+            v = ds.createVariable(name, "f8", ("xi",))
             v.long_name = long_name
             v.units = "1"
             v.coordinates = "y"
@@ -90,12 +129,12 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
         for name, arr in fields.items():
             long_name, comment = VARIABLES.get(name, (name, ""))
             if name in FLAGS:
-                v = ds.createVariable(name, "i1", ("sigma", "y"), zlib=True, complevel=4)
+                v = ds.createVariable(name, "i1", ("sigma", "xi"), zlib=True, complevel=4)
                 v.long_name = long_name
                 v.flag_values = np.array(FLAGS[name][0], dtype=np.int8)
                 v.flag_meanings = FLAGS[name][1]
             else:
-                v = ds.createVariable(name, "f8", ("sigma", "y"), zlib=True, complevel=4)
+                v = ds.createVariable(name, "f8", ("sigma", "xi"), zlib=True, complevel=4)
                 v.long_name = long_name
                 v.units = "1"
             v.coordinates = "z y"

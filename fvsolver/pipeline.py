@@ -46,12 +46,26 @@ def output_dir(case: Case, out: str | None) -> Path:
     return Path(out) if out else case.directory / "output"
 
 
-def case_attributes(case: Case) -> dict:
-    """Global attributes common to every output of a case."""
+def command_line(case: Case, command: str) -> list[str]:
+    """The fvsolver command that makes an output of ``case``: the command, the case and its
+    ``--set`` overrides (Case.overrides), whoever called (the CLI, a sweep, Python)."""
+    target = case.directory if Path(case.file).name == "case.toml" else Path(case.file)
+    args = [command, str(target)]
+    for text in case.overrides:
+        args += ["--set", text]
+    return args
+
+
+def case_attributes(case: Case, command: str = "run") -> dict:
+    """Global attributes common to every output of a case; ``history`` is the command that
+    makes it (:func:`command_line`)."""
+    import shlex
+
     flow = case.resolved["flow"]
     attrs = {
         "title": case.title or case.directory.name,
-        "history": netcdf.history_line(),
+        "history": netcdf.history_line([shlex.join(command_line(case, command))]),
+        "case_overrides": shlex.join(case.overrides) if case.overrides else "none",
         "case": case.directory.name,
         "epsilon": case.epsilon,
         "theta_deg": flow["theta_deg"],
@@ -82,7 +96,7 @@ def write_resolved(case: Case, out: Path) -> Path:
 
 
 def asymptotic_attributes(case: Case, sol: Asymptotic) -> dict:
-    attrs = case_attributes(case)
+    attrs = case_attributes(case, "asymptotic")
     attrs.update(sol.summary())
     attrs["inertial_number_roots"] = sol.steady.note
     attrs["I_char_definition"] = case.I_char_note
@@ -211,9 +225,9 @@ class Progress:
         return f", ETA {max(pts[-1][1] - math.log10(self.tol), 0.0) / rate:.1f} s"
 
 
-def full_attributes(case: Case, sol, grid) -> dict:
+def full_attributes(case: Case, sol, grid, command: str = "run") -> dict:
     st = sol.state
-    attrs = case_attributes(case)
+    attrs = case_attributes(case, command)
     a = sol.asymptotic
     r_fit = float(np.polyfit(grid.b, grid.s, 1)[0])
     attrs.update(
@@ -258,6 +272,7 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
                        solver["control"], solver.get("area"))
     restart_path = out / "restart.nc"
     identity = case_identity(case)
+    history = case_attributes(case)["history"]
     x0 = None
     if resume:
         x0, rattrs = read_restart(restart_path, prob)
@@ -286,7 +301,8 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
 
     def save(x, it, stage, kind, note=None, converged=False):
         r = float(np.max(np.abs(prob.residual(x))))
-        attrs = {"iteration": it, "residual": r, "case": case.directory.name, **identity,
+        attrs = {"history": history, "iteration": it, "residual": r,
+                 "case": case.directory.name, **identity,
                  "stage": kind, "stage_detail": str(stage) if stage else STAGES[kind],
                  "converged": int(converged)}
         if note:
@@ -487,10 +503,11 @@ def run_compare(case: Case, out: Path, log: Log) -> None:
         from .asymptotic import Grid
 
         grid = Grid(y=full["y"], sigma=full["sigma"], b=full["b"], s=full["s"])
-        attrs = case_attributes(case)
+        attrs = case_attributes(case, "compare")
+        attrs.update(y_left=-0.5, y_right=0.5, width=1.0)
     else:
         grid, grid_fields = sol.fields()
-        attrs = full_attributes(case, sol, grid)
+        attrs = full_attributes(case, sol, grid, "compare")
     diff, scalars = differences(grid, grid_fields, asym)
     attrs.update(scalars)
     attrs["comment"] = ("full minus asymptotic at equal (xi, sigma), i.e. the same relative "

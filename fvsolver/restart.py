@@ -19,8 +19,20 @@ from .atomic import atomic_path
 from .errors import InputError
 from .full import FullProblem
 
+#: long_name of every variable of a checkpoint (all dimensionless, units "1")
+LONG_NAMES = {
+    "u": "downslope velocity at the cell centres, in units of U",
+    "p": "pressure at the cell centres, in units of rho g H cos(theta)",
+    "v": "cross-stream velocity on the interior xi-faces, in units of U",
+    "w": "slope-normal velocity on the interior sigma-faces, in units of U",
+    "s": "free-surface height at the column centres, in units of H",
+    "yl": "left contact line y_left, in units of W",
+    "yr": "right contact line y_right, in units of W",
+}
+
 
 def write_restart(path: Path, prob: FullProblem, x: np.ndarray, attrs: dict) -> Path:
+    """Write the checkpoint atomically; ``attrs`` should carry ``history`` (CF 2.6.2)."""
     f = prob.unpack(x)
     if not np.all(np.isfinite(x)):
         raise ValueError(f"refusing to write {path.name}: the state has NaN or Inf")
@@ -40,9 +52,13 @@ def write_restart(path: Path, prob: FullProblem, x: np.ndarray, attrs: dict) -> 
                 "w": ("sigma_face", "y"), "s": ("y",)}
         for name, dd in dims.items():
             var = ds.createVariable(name, "f8", dd)
+            var.long_name = LONG_NAMES[name]
+            var.units = "1"
             var[:] = f[name]
         for name in ("yl", "yr"):
             var = ds.createVariable({"yl": "y_left", "yr": "y_right"}[name], "f8", ())
+            var.long_name = LONG_NAMES[name]
+            var.units = "1"
             var.assignValue(f[name])
     return Path(path)
 

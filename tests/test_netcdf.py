@@ -1,6 +1,7 @@
 """CF netCDF output: round trip, xarray, atomic writes."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -50,17 +51,22 @@ def test_cf_metadata(written):
     with netCDF4.Dataset(path) as ds:
         for name in ("u", "v", "w", "p", "inertial_number", "u0", "p0", "v1", "w2", "psi"):
             var = ds[name]
-            assert var.dimensions == ("sigma", "y")
+            assert var.dimensions == ("sigma", "xi")
             assert var.coordinates == "z y"
             assert var.units == "1" and var.long_name
-        assert ds["z"].dimensions == ("sigma", "y")
+        assert ds["z"].dimensions == ("sigma", "xi")
+        assert ds["y"].dimensions == ("xi",) and ds["xi"].dimensions == ("xi",)
+        # xi: the exact centres of the uniform wetted-width grid, shared by every file
+        ny = ds.dimensions["xi"].size
+        np.testing.assert_array_equal(ds["xi"][:], (np.arange(ny) + 0.5) / ny)
+        np.testing.assert_allclose(ds["y"][:], ds.y_left + ds["xi"][:] * ds.width, atol=1e-14)
 
 
 def test_xarray_opens_it_and_plots_u_over_z(written):
     xr = pytest.importorskip("xarray")
     path = written[0]
     with xr.open_dataset(path) as ds:
-        assert "z" in ds["u"].coords and "y" in ds["u"].coords
+        assert "z" in ds["u"].coords and "y" in ds["u"].coords and ds["u"].dims == ("sigma", "xi")
         mesh = ds["u"].plot(x="y", y="z")
         assert mesh is not None
         np.testing.assert_allclose(ds["v"].values, ds.attrs["epsilon"] * ds["v1"].values)
@@ -75,3 +81,82 @@ def test_failed_write_leaves_no_file_and_keeps_the_old_one(tmp_path, written):
         netcdf.write_fields(path, g.y, g.sigma, g.b, g.s, bad, {"title": "new"})
     assert netcdf.read(path)[1]["title"] == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["x.nc"]
+
+
+def test_column_xi_snaps_to_the_uniform_centres_only_where_y_is_uniform():
+    y = -0.4 + 0.8 * (np.arange(16) + 0.5) / 16 * (1 + 1e-15)
+    np.testing.assert_array_equal(netcdf.column_xi(y, -0.4, 0.4), (np.arange(16) + 0.5) / 16)
+    y2 = np.sort(np.random.default_rng(1).uniform(-0.4, 0.4, 16))
+    np.testing.assert_allclose(netcdf.column_xi(y2, -0.4, 0.4), (y2 + 0.4) / 0.8)
+
+
+# ---- the files of one run, written by the pipeline called from Python ----------------------
+OVERRIDES = ["grid.ny=24", "grid.nsigma=8", 'solver.method="full"', "output.figures=false"]
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    """``compare`` run from Python (no command line): the four files it writes."""
+    from fvsolver.case import load_case
+    from fvsolver.pipeline import Log, run_compare
+
+    root = Path(__file__).resolve().parents[1]
+    case = load_case(root / "cases" / "parabola-29deg", OVERRIDES)
+    assert case.overrides == tuple(OVERRIDES)
+    out = tmp_path_factory.mktemp("compare")
+    log = Log(None, quiet=True)
+    run_compare(case, out, log)
+    return out
+
+
+def test_full_minus_asymptotic_with_xarray_keeps_the_full_grid(compared):
+    xr = pytest.importorskip("xarray")
+    with (xr.open_dataset(compared / "solution.nc") as full,
+          xr.open_dataset(compared / "asymptotic.nc") as asym,
+          xr.open_dataset(compared / "difference.nc") as diff):
+        assert not np.array_equal(full["y"], asym["y"])  # own contact lines, own y
+        du = full["u"] - asym["u"]
+        assert du.sizes == {"sigma": 8, "xi": 24} == full["u"].sizes
+        np.testing.assert_allclose(du.values, diff["u"].values, atol=1e-12)
+        np.testing.assert_allclose((full["v"] - asym["v"]).values, diff["v"].values, atol=1e-12)
+        assert float(np.abs(du).max()) > 0
+
+
+def test_the_files_are_found_by_cf_xarray(compared):
+    pytest.importorskip("cf_xarray")
+    xr = pytest.importorskip("xarray")
+    for name in ("solution.nc", "asymptotic.nc", "difference.nc"):
+        with xr.open_dataset(compared / name) as ds:
+            assert ds.cf.axes == {"X": ["xi"], "Z": ["sigma"]}, name
+            assert ds.cf["X"].name == "xi" and ds.cf["Z"].name == "sigma"
+
+
+def test_history_records_the_overrides_whoever_calls(compared):
+    import shlex
+    import sys
+
+    for name in ("solution.nc", "asymptotic.nc", "difference.nc", "restart.nc"):
+        attrs = netcdf.read(compared / name)[1]
+        words = shlex.split(attrs["history"].split(" ", 1)[1])
+        assert words[0] == "fvsolver" and words[2].endswith("parabola-29deg"), name
+        sets = [words[i + 1] for i, w in enumerate(words) if w == "--set"]
+        assert sets == OVERRIDES, name
+        assert sys.argv[0] not in attrs["history"], name  # not pytest's own command line
+    assert netcdf.read(compared / "difference.nc")[1]["history"].split()[2] == "compare"
+    assert netcdf.read(compared / "asymptotic.nc")[1]["history"].split()[2] == "asymptotic"
+
+
+def test_every_file_passes_the_cf_1_11_checker(compared):
+    """No failed check of weight HIGH (the checker's errors) in any file; the only warning
+    left is the checker reading xi (axis X) as a longitude (see README, Outputs)."""
+    runner = pytest.importorskip("compliance_checker.runner")
+    suite = runner.CheckSuite()
+    suite.load_all_available_checkers()
+    for name in ("solution.nc", "asymptotic.nc", "difference.nc", "restart.nc"):
+        groups, errors = suite.run_all(suite.load_dataset(str(compared / name)), ["cf:1.11"],
+                                       skip_checks=[])["cf:1.11"]
+        assert not errors, (name, errors)
+        failed = [(r.weight, r.name, r.msgs) for r in groups
+                  if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
+        assert not [f for f in failed if f[0] >= 3], (name, failed)
+        assert [f[1] for f in failed] in ([], ["§4.2 Longitude Coordinate"]), (name, failed)
