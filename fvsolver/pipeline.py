@@ -472,6 +472,8 @@ def figure6(case: Case, sol, grid, fields, path: Path) -> Path:
     psi = np.zeros_like(full[4]["u"])
     psi[1:-1, 1:-1] = plotting.streamfunction(grid.z, fields["v"])
     full[4]["psi"] = psi
+    # the asymptotic psi is int v1 dz; the figure's psi is int v dz = eps * that, as the full's
+    af = dict(af, psi=case.epsilon * af["psi"])
     return plotting.figure_full_vs_asymptotic(path, full, (ag.y, ag.z, ag.b, ag.s, af),
                                               case.epsilon, title)
 

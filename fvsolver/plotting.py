@@ -42,19 +42,42 @@ def _field(ax, y, z, f, cmap="viridis", symmetric=False, label=""):
     return mesh
 
 
-def _stream(ax, y, z, psi):
-    """Streamlines as contours of psi: solid clockwise (psi < 0), dashed anticlockwise."""
-    lim = float(np.max(np.abs(psi)))
-    if lim == 0:
-        return
-    levels = np.linspace(-lim, lim, 14)[1:-1]
-    levels = levels[np.abs(levels) > 1e-3 * lim]
+#: streamline levels per sign: psi = +-(k - 1/2) / STREAM_LEVELS * (the scale), k = 1..
+STREAM_LEVELS = 8
+CLOCKWISE, ANTICLOCKWISE = "\u21bb clockwise", "\u21ba anticlockwise"
+
+
+def _stream(ax, y, z, psi, scale: float | None = None, sense: bool = True) -> float:
+    """Streamlines as contours of psi: solid clockwise (psi < 0), dashed anticlockwise.
+
+    The levels are +-(k - 1/2) scale / STREAM_LEVELS: with one ``scale`` for several panels
+    (default: this panel's max |psi|), a weaker circulation draws fewer streamlines. With
+    ``sense``, the centre of each circulation (the extremes of psi) is labelled clockwise or
+    anticlockwise. Returns this panel's max |psi|.
+    """
+    psi = np.asarray(psi)
+    peak = float(np.max(np.abs(psi)))
+    scale = peak if scale is None else float(scale)
+    if peak == 0 or scale == 0:
+        return peak
+    step = scale / STREAM_LEVELS
+    levels = step * (np.arange(1, STREAM_LEVELS + 1) - 0.5)
     yy = np.broadcast_to(y, z.shape)
-    neg, pos = levels[levels < 0], levels[levels > 0]
+    neg, pos = -levels[::-1][levels[::-1] < -psi.min()], levels[levels < psi.max()]
     if neg.size:
         ax.contour(yy, z, psi, levels=neg, colors="k", linewidths=0.7, linestyles="solid")
     if pos.size:
         ax.contour(yy, z, psi, levels=pos, colors="k", linewidths=0.7, linestyles="dashed")
+    if sense:
+        for idx, text in ((np.argmin(psi), CLOCKWISE), (np.argmax(psi), ANTICLOCKWISE)):
+            value = psi.flat[idx]
+            if abs(value) < 1e-2 * peak or (value < 0) != (text == CLOCKWISE):
+                continue  # no circulation of this sense
+            k, j = np.unravel_index(idx, psi.shape)
+            ax.annotate(f"{text}\n|psi| = {abs(value):.2g}", (yy[k, j], z[k, j]),
+                        ha="center", va="center", fontsize=7,
+                        bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.5", alpha=0.85))
+    return peak
 
 
 def figure_base_flow(path: Path, y, z, b, s, u, title: str = "") -> Path:
@@ -70,14 +93,15 @@ def figure_base_flow(path: Path, y, z, b, s, u, title: str = "") -> Path:
     top.plot(y, u[-1], color="tab:red", label="surface")
     j_c = int(np.argmax(s - b))
     top.axvline(y[j_c], color="k", ls="--", lw=0.8)
-    top.set_ylabel(r"$\tilde u$ at surface")
+    top.set_ylabel(r"$\tilde u^{(0)}$ at surface")
     top.tick_params(labelbottom=False)
     left = fig.add_subplot(gs[1, 0], sharey=ax)
     for frac, ls in ((0.0, "-"), (0.5, "--")):
         j = int(round(j_c + frac * (len(y) - 1 - j_c)))
         left.plot(u[:, j], z[:, j], ls=ls, color="k", label=rf"$\tilde y$ = {y[j]:.2f}")
         ax.axvline(y[j], color="w", ls=ls, lw=0.8)
-    left.set_xlabel(r"$\tilde u$")
+    left.set_xlabel(r"$\tilde u^{(0)}$ (axis reversed)")
+    left.set_ylabel(r"$\tilde z$")
     left.legend(fontsize=7)
     left.invert_xaxis()
     if title:
@@ -88,16 +112,18 @@ def figure_base_flow(path: Path, y, z, b, s, u, title: str = "") -> Path:
 def figure_secondary_flow(path: Path, y, z, b, s, v, w, psi, labels=("v", "w"),
                           title: str = "") -> Path:
     """Paper figure 4: cross-stream and normal velocities with streamlines of psi."""
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, layout="constrained")
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.8), sharex=True, layout="constrained")
     for ax, f, lab, tag in zip(axes, (v, w), labels, "ab"):
         _field(ax, y, z, f, cmap="RdBu_r", symmetric=True, label=lab)
-        _stream(ax, y, z, psi)
+        peak = _stream(ax, y, z, psi)
         _lines(ax, y, b, s)
         ax.set_ylabel(r"$\tilde z$")
-        ax.set_title(f"({tag})", loc="left")
+        ax.set_title(f"({tag}) {lab}, max |{lab}| = {float(np.max(np.abs(f))):.3g}; "
+                     f"streamlines of psi (max |psi| = {peak:.3g})", loc="left", fontsize=9)
     axes[-1].set_xlabel(r"$\tilde y$")
-    if title:
-        fig.suptitle(title)
+    fig.suptitle((title + "\n" if title else "") + "colour: red > 0 (towards +y, upwards); "
+                 "streamlines: solid clockwise (psi < 0), dashed anticlockwise (psi > 0)",
+                 fontsize=9)
     return save(fig, path)
 
 
@@ -120,35 +146,51 @@ def streamfunction(z, v):
 def figure_full_vs_asymptotic(path: Path, full: tuple, asym: tuple, eps: float,
                               title: str = "") -> Path:
     """Paper figure 6 layout: p, u, v, w of the full solution (left) beside the asymptotic
-    solution (right), each with its own surface and base; one colour scale per row.
+    solution (right), each with its own surface and base.
+
+    p and u: one colour scale per row. v and w: each panel its own symmetric colour scale
+    (its max |v| or |w| in the panel title), so the structure of the weaker field shows.
+    Streamlines: psi contours at the same levels in both columns (a weaker circulation draws
+    fewer lines), max |psi| in the titles, and each cell's sense marked at its centre.
 
     ``full`` and ``asym`` are (y, z, b, s, fields) with fields u, v, w, p (v = eps v1 and
-    w = eps^2 w2 for the asymptotic solution, so the two columns compare directly).
+    w = eps^2 w2 for the asymptotic solution, so the two columns compare directly) and
+    optionally psi = int_b^z v dz' of that v (eps times the asymptotic file's psi).
     """
     rows = (("p", r"$\tilde p$", "viridis", False), ("u", r"$\tilde u$", "viridis", False),
             ("v", r"$\tilde v$", "RdBu_r", True), ("w", r"$\tilde w$", "RdBu_r", True))
-    fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True, sharey=True,
+    psis = [f[4]["psi"] if "psi" in f[4] else streamfunction(f[1], f[4]["v"])
+            for f in (full, asym)]
+    psi_scale = max(float(np.max(np.abs(p))) for p in psis)
+    fig, axes = plt.subplots(4, 2, figsize=(12, 11), sharex=True, sharey=True,
                              layout="constrained")
     for i, (name, label, cmap, sym) in enumerate(rows):
         lim_lo = min(float(np.min(full[4][name])), float(np.min(asym[4][name])))
         lim_hi = max(float(np.max(full[4][name])), float(np.max(asym[4][name])))
-        if sym:
-            lim_hi = max(abs(lim_lo), abs(lim_hi)) or 1.0
-            lim_lo = -lim_hi
         for j, (y, z, b, s, f) in enumerate((full, asym)):
             ax = axes[i, j]
+            which = "full solver" if j == 0 else "asymptotic (section 4)"
+            head = f"({'abcdefgh'[2 * i + j]}) {label}, {which}"
+            if sym:  # this panel's own scale
+                lim_hi = float(np.max(np.abs(f[name]))) or 1.0
+                lim_lo = -lim_hi
+                head += f"\nmax |{label}| = {lim_hi:.2g} (own colour scale)"
             mesh = ax.pcolormesh(np.broadcast_to(y, z.shape), z, f[name], shading="gouraud",
                                  cmap=cmap, vmin=lim_lo, vmax=lim_hi, rasterized=True)
             if name in ("v", "w"):
-                _stream(ax, y, z, f["psi"] if "psi" in f else streamfunction(z, f["v"]))
+                peak = _stream(ax, y, z, psis[j], scale=psi_scale, sense=name == "v")
+                head += rf"; streamlines: max |$\int v\,dz$| = {peak:.2g}"
             _lines(ax, y, b, s)
-            ax.set_title(f"({'abcdefgh'[2 * i + j]}) {label}, "
-                         f"{'full solver' if j == 0 else 'asymptotic (section 4)'}",
-                         loc="left", fontsize=9)
-        plt.colorbar(mesh, ax=axes[i, :], fraction=0.03, pad=0.01)
+            ax.set_title(head, loc="left", fontsize=8)
+            plt.colorbar(mesh, ax=ax, fraction=0.046, pad=0.02)
     for ax in axes[:, 0]:
         ax.set_ylabel(r"$\tilde z$")
     for ax in axes[-1]:
         ax.set_xlabel(r"$\tilde y$")
-    fig.suptitle((title + "\n" if title else "") + rf"$\epsilon$ = {eps:g}", fontsize=10)
+    ratio = max(float(np.max(np.abs(psis[1]))), 1e-300) / max(float(np.max(np.abs(psis[0]))),
+                                                                 1e-300)
+    fig.suptitle((title + "\n" if title else "") + rf"$\epsilon$ = {eps:g}; p, u: one colour "
+                 "scale per row; v, w: each panel its own\nstreamlines: psi = int v dz at the same "
+                 f"levels in both columns (asymptotic max |psi| / full = {ratio:.2g}), solid "
+                 "clockwise, dashed anticlockwise", fontsize=9)
     return save(fig, path)
