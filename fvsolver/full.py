@@ -912,6 +912,57 @@ def _solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=No
 CONTINUATION_EPS = 0.02
 
 
+#: a path end where the smallest singular value fell by more than this is a turning point
+TURNING_RATIO = 0.1
+
+
+def smallest_singular_value(prob: FullProblem, x: np.ndarray, iterations: int = 40) -> float:
+    """Estimate of the smallest singular value of the scaled whole-domain Jacobian at ``x``.
+
+    J is scaled to D_r J D_c (D_c: the unknowns' scales of the Jacobian's differences, D_r:
+    1/max|row|), factorised once, and (J^T J)^-1 is applied by inverse iteration (two sparse
+    solves a step) from a fixed start; 0 when the factorisation finds J singular. Used to tell
+    a turning point (the value falls towards 0 along a path) from a solver failure.
+    """
+    jac = prob.jacobian(x).tocsc()
+    dc = sp.diags(prob._scales(x))
+    rmax = np.asarray(abs(jac).max(axis=1).todense()).ravel()
+    dr = sp.diags(1.0 / np.where(rmax > 0, rmax, 1.0))
+    js = (dr @ jac @ dc).tocsc()
+    try:
+        lu = spla.splu(js)
+    except RuntimeError:  # exactly singular
+        return 0.0
+    v = np.random.default_rng(0).standard_normal(js.shape[0])
+    v /= np.linalg.norm(v)
+    lam = 0.0
+    for _ in range(iterations):
+        w = lu.solve(lu.solve(v, trans="T"))
+        nw = float(np.linalg.norm(w))
+        if not np.isfinite(nw) or nw == 0.0:
+            return 0.0
+        lam, v = nw, w / nw
+    return 1.0 / math.sqrt(lam)
+
+
+def _path_diagnosis(p0: FullProblem, x0: np.ndarray, p1: FullProblem, x1: np.ndarray):
+    """(ratio, text): the smallest singular value at the path's end against its start."""
+    if p1.size > 300_000:
+        return None, ""
+    try:
+        s0, s1 = smallest_singular_value(p0, x0), smallest_singular_value(p1, x1)
+    except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+        return None, ""
+    ratio = s1 / s0 if s0 > 0 else float("nan")
+    if ratio < TURNING_RATIO:
+        return ratio, (f"; the Jacobian's smallest singular value fell by a factor "
+                       f"{1 / ratio:.3g} along the path ({s0:.3g} to {s1:.3g}): the steady "
+                       "branch turns or bifurcates there (a turning point: no steady state "
+                       "nearby on this branch)")
+    return ratio, (f"; the Jacobian stayed regular along the path (smallest singular value "
+                   f"{s0:.3g} to {s1:.3g}): the path stalled, not the branch")
+
+
 def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=None,
                      start=None, continuation: bool = True, **kw) -> FullSolution:
     """Solve make(eps, Fr, area) at ``target`` from x0 (area None: flux control); if that
@@ -971,6 +1022,7 @@ def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=No
             return eps0 + lam * (eps - eps0), fr0 + lam * (fr - fr0), a
 
         lam, dl, x = 0.0, 0.25, sol.x
+        start_state = (sol.problem, sol.x)
         record.append((eps0, fr0))
         while lam < 1.0:
             step = min(dl, 1.0 - lam)
@@ -995,10 +1047,15 @@ def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=No
                                         p1.residual_norms(x), [], 0.0,
                                         note=f"steady state of the continuation at {where}")
                     last.counts["point"] = (e1, f1, a1)
+                    p0 = start_state[0]
+                    p0 = p0.full if isinstance(p0, HalfProblem) else p0
+                    ratio, diag = _path_diagnosis(p0, start_state[1], p1, x)
+                    last.counts["sigma_min_ratio"] = ratio
                     raise SolverError(
                         f"{first}; continuation from (eps, Fr) = ({eps0:.4g}, {fr0:.4g}) reached "
-                        f"{where} but no further: the steady branch may turn back there (no "
-                        "steady state nearby)", solution=last) from None
+                        f"{where} but no further"
+                        f"{diag or ': the steady branch may turn back there'}",
+                        solution=last) from None
                 continue
             lam, x = l2, sol.x
             record.append(at(l2)[:2])
@@ -1010,6 +1067,8 @@ def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=No
 LADDER_START = 1e-3
 #: after a failure, the ladder is tried for yield laws at most this far above the threshold
 LADDER_RETRY_MARGIN = 0.25
+
+
 def regularisation_ladder(delta: float) -> list[float]:
     """LADDER_START, then decades down to (and ending at) ``delta``."""
     out, d = [], LADDER_START
@@ -1038,8 +1097,8 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     converges at every rung; the width 1.7615, 1.7736, 1.7741, 1.7741 at delta = 1e-3 ... 1e-6).
     ``ladder``: True always, False never, None (default) when static zones are expected
     (:func:`static_zones_expected`), and as a second try after a failure for a law with a
-    yield stress ratio at most LADDER_RETRY_MARGIN above its threshold. A rung that fails raises SolverError whose solution is the steady
-    state of the last rung reached.
+    yield stress ratio at most LADDER_RETRY_MARGIN above its threshold. A rung that fails
+    raises SolverError whose solution is the steady state of the last rung reached.
     """
     args = dict(froude=froude, ny=ny, nsigma=nsigma, I_char=I_char, tol=tol,
                 max_iter=max_iter, control=control, area=area, dtau0=dtau0, callback=callback,

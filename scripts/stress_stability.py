@@ -121,7 +121,7 @@ def matrix(seed: int = 20261215) -> list[dict]:
     # extreme starts: resume from the converged state of a very different scene
     runs.append(scene("start from eps=0.5 state", eps=0.02, start=dict(eps=0.5)))
     runs.append(scene("start from N2=-0.3 state", n2="0.05", start=dict(n2="-0.3")))
-    runs.append(scene("start from theta=32 state", theta=21.0, start=dict(theta=32.0)))
+    runs.append(scene("start from theta=31 state", theta=21.0, start=dict(theta=31.0)))
     runs.append(scene("start from Fr=3 state", fr=0.0, start=dict(fr=3.0)))
     # random combinations
     rng = random.Random(seed)
