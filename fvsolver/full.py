@@ -963,6 +963,21 @@ def _path_diagnosis(p0: FullProblem, x0: np.ndarray, p1: FullProblem, x1: np.nda
                    f"{s0:.3g} to {s1:.3g}): the path stalled, not the branch")
 
 
+def _rim_diagnosis(prob: FullProblem, x: np.ndarray) -> str:
+    """A path that ends with its contact lines near the rim of a channel of finite extent
+    (a cosine's crests): the flow is about to overflow."""
+    lo, hi = prob.channel.domain
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return ""
+    st, yb = prob.unpack(x), prob.channel.y_bottom
+    frac = max((st["yr"] - yb) / (hi - yb), (yb - st["yl"]) / (yb - lo))
+    if frac < 0.95:
+        return ""
+    return (f"; the contact lines are {100 * frac:.3g} % of the way from the bottom to the "
+            f"channel's rim at y = {lo:.4g}, {hi:.4g}: the full solution fills higher than "
+            "the asymptotic one and overflows the channel beyond this point")
+
+
 def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=None,
                      start=None, continuation: bool = True, **kw) -> FullSolution:
     """Solve make(eps, Fr, area) at ``target`` from x0 (area None: flux control); if that
@@ -1050,6 +1065,7 @@ def _solve_continued(make, target: tuple, x0, half, easy_start, record, stage=No
                     p0 = start_state[0]
                     p0 = p0.full if isinstance(p0, HalfProblem) else p0
                     ratio, diag = _path_diagnosis(p0, start_state[1], p1, x)
+                    diag += _rim_diagnosis(p1, x)
                     last.counts["sigma_min_ratio"] = ratio
                     raise SolverError(
                         f"{first}; continuation from (eps, Fr) = ({eps0:.4g}, {fr0:.4g}) reached "

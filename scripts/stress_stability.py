@@ -263,8 +263,8 @@ def write_md(rows, path, args, wall):
         f"Made by `python scripts/stress_stability.py --workers {args.workers} --timeout "
         f"{args.timeout:g}` (the solver's own limit `max_wall_time_s = {WALL['s']:g}`) on "
         f"{date.today()} ({platform.machine()}, {os.cpu_count()} cores, "
-        f"Python {platform.python_version()}); {len(rows)} runs (the last invocation: "
-        f"{wall / 60:.1f} min{', an update of some rows' if args.update else ''}). Every "
+        f"Python {platform.python_version()}); {len(rows)} runs"
+        f"{'' if args.update else f' in {wall / 60:.1f} min'}. Every "
         "run is a separate `fvsolver run` process; the outcome kinds and the checks of a "
         "converged run are defined in the script's docstring.",
         "",
@@ -306,6 +306,8 @@ def main():
     ap.add_argument("--only", type=str, default="", help="comma-separated run ids")
     ap.add_argument("--out", default=str(ROOT / "docs"))
     ap.add_argument("--list", action="store_true", help="print the matrix and stop")
+    ap.add_argument("--report", action="store_true",
+                    help="rewrite robustness.md from the existing robustness.csv, run nothing")
     ap.add_argument("--update", action="store_true",
                     help="with --only: rerun those ids and keep the other rows of the table")
     args = ap.parse_args()
@@ -313,6 +315,14 @@ def main():
     if args.list:
         for r in runs:
             print(r["id"], r["label"], r["grid"], " ".join(r["sets"]))
+        return
+    if args.report:
+        out = Path(args.out)
+        with (out / "robustness.csv").open() as fh:
+            rows = [dict(r, id=int(r["id"])) for r in csv.DictReader(fh)]
+        args.update = True
+        write_md(rows, out / "robustness.md", args, 0.0)
+        print(f"wrote {out / 'robustness.md'}")
         return
     if args.only:
         keep = {int(v) for v in args.only.split(",")}
