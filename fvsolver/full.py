@@ -632,6 +632,10 @@ class SolverStopped(SolverError):
     """The run must end now (wall-time limit): no continuation may retry."""
 
 
+#: the damping factors tried along a rejected step of a fresh Jacobian, before dtau is cut
+LINE_SEARCH = (0.5, 0.25, 0.125)
+
+
 def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 100,
                 dtau0: float = 1.0, dtau_max: float = 1e12, callback=None,
                 on_good_state=None, krylov: bool = True, monitor: Monitor | None = None,
@@ -660,7 +664,7 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
     norm = float(np.max(np.abs(r)))
     dtau = dtau0
     history = []
-    it = tries = rejections = 0
+    it = tries = rejections = damped = 0
     merit = float(np.sqrt(np.mean(r**2)))
     mark, mark_try = merit, 0  # stall window: the RMS residual must fall within it
     first_dtau = None
@@ -706,6 +710,24 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
                             accepted = True
                             break
                         why = f"RMS residual {mn:.3e} >= {merit:.3e}"
+            if dx is not None and lin.fresh:
+                # a fresh Jacobian's step that overshoots: backtrack along it before cutting
+                # dtau (a damped step keeps the fixed point; a run whose steps are all
+                # accepted is unchanged)
+                for alpha in LINE_SEARCH:
+                    xa = x + alpha * dx
+                    if not _admissible(prob, xa):
+                        continue
+                    ra = prob.residual(xa)
+                    if not np.all(np.isfinite(ra)):
+                        continue
+                    ma = float(np.sqrt(np.mean(ra**2)))
+                    if ma < merit:
+                        xn, rn, mn, accepted, rejected = xa, ra, ma, True, True
+                        damped += 1
+                        break
+                if accepted:
+                    break
             rejections += 1
             mon.rejected(stage, it, dtau, why)
             if tries >= max_iter:
@@ -747,7 +769,8 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
     sol = FullSolution(prob, x, it, norm, norms, history, time.perf_counter() - t0)
     sol.counts = {"jacobians": lin.jacobians, "factorisations": lin.factorisations,
                   "krylov_iterations": lin.krylov_iterations, "tries": tries,
-                  "rejected": rejections, "first_dtau": first_dtau, "last_dtau": dtau}
+                  "rejected": rejections, "damped": damped, "first_dtau": first_dtau,
+                  "last_dtau": dtau}
     if norm > tol:
         worst = _worst(prob, x)
         exc = SolverError(f"no steady state after {it} pseudo-time steps{where} ({tries} tries "
