@@ -32,6 +32,7 @@ from .channel import Table
 from .errors import InputError, SolverError
 from .rheology import make_rheology
 from .scales import dimensional_scales, nondimensionalise
+from .wellposed import analyse
 
 GRID = (48, 12)  # ny, nsigma of the full solves
 
@@ -84,6 +85,13 @@ class FullModel:
 
     def _setup(self, n2: float):
         rheo = make_rheology({**self.rheology_table, "N2": float(n2)})
+        a = analyse(rheo, self.theta, rheo.steady_inertial_number(self.theta).I0,
+                    suggest=False)
+        if not a.well_posed:  # the full model would fit a grid artefact (numerics.md s. 13)
+            raise InputError(f"the full model cannot use these laws (N2 = {n2:.4g}): "
+                             f"{a.reason()}; give mu1/N1 laws whose mu1/C stays above "
+                             "tan(theta) at large I (e.g. a saturating N1)",
+                             key="--full-model")
         i_char = rheo.characteristic_inertial_number(self.theta)
         p = self.params
         sc = dimensional_scales(self.channel, self.theta, i_char, p["flux_kg_s"],

@@ -619,3 +619,15 @@ def test_several_files_one_missing(tmp_path, capsys, scene):
     err = capsys.readouterr().err
     assert "typo.csv" in err and "no such file" in err and "1 of 2 profiles failed" in err
     assert (out / "good.json").is_file() and (out / "inference_table.csv").is_file()
+
+
+def test_the_full_model_refuses_laws_the_full_problem_cannot_carry(full_synthetic):
+    from fvsolver.inverse_full import FullModel
+
+    y, _, b, _, params = full_synthetic
+    laws = {"mu1": FULL_RHEOLOGY["mu1"], "N1": {"law": "linear", "a": 0.1, "b": 0.3}}
+    model = FullModel(y, b, params, laws, None, slice(0, y.size))
+    with pytest.raises(InputError, match="full model cannot use these laws") as err:
+        model._setup(-0.1)
+    assert err.value.key == "--full-model" and "falls below tan(theta)" in str(err.value)
+    FullModel(y, b, params, FULL_RHEOLOGY, None, slice(0, y.size))._setup(-0.1)  # admissible
