@@ -1137,7 +1137,9 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     ``ladder``: True always, False never, None (default) when static zones are expected
     (:func:`static_zones_expected`), and as a second try after a failure for a law with a
     yield stress ratio at most LADDER_RETRY_MARGIN above its threshold. A rung that fails
-    raises SolverError whose solution is the steady state of the last rung reached.
+    raises SolverError whose solution is the steady state of the last rung reached. A given
+    ``x0`` that leads nowhere is followed by a fresh start (``counts["fresh_start_after"]``
+    says why).
     """
     args = dict(froude=froude, ny=ny, nsigma=nsigma, I_char=I_char, tol=tol,
                 max_iter=max_iter, control=control, area=area, dtau0=dtau0, callback=callback,
@@ -1145,7 +1147,23 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
                 symmetry=symmetry, monitor=monitor)
     rungs = regularisation_ladder(delta)
     use = ladder if ladder is not None else static_zones_expected(rheology, theta)
-    if len(rungs) == 1 or ladder is False or (not use and x0 is not None):
+    if x0 is not None and not use:
+        # a given start (a checkpoint, perhaps of a very different scene): if it leads
+        # nowhere, start afresh from the asymptotic solution (with the grid sequence)
+        try:
+            return _solve_full_at(channel, rheology, theta, epsilon, delta=delta, x0=x0,
+                                  **args)
+        except SolverStopped:
+            raise
+        except SolverError as exc:
+            try:
+                sol = solve_full(channel, rheology, theta, epsilon, delta=delta, x0=None,
+                                 ladder=ladder, **args)
+            except SolverError:
+                raise exc from None
+            sol.counts["fresh_start_after"] = str(exc)
+            return sol
+    if len(rungs) == 1 or ladder is False:
         return _solve_full_at(channel, rheology, theta, epsilon, delta=delta, x0=x0, **args)
     if not use:
         try:

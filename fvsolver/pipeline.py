@@ -393,6 +393,9 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
     grid, fields = sol.fields()
     attrs = full_attributes(case, sol, grid)
     _well_posedness_diagnostic(case, fields, attrs, log)
+    if "fresh_start_after" in sol.counts:
+        log(f"note: the given start led nowhere ({sol.counts['fresh_start_after'][:300]}); "
+            "the solution comes from a fresh start (the asymptotic solution)")
     path = netcdf.write_fields(out / "solution.nc", grid.y, grid.sigma, grid.b, grid.s, fields,
                                attrs)
     log(f"full: {sol.iterations} steps on the final grid, max residual {sol.residual:.3e}, "
