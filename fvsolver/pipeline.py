@@ -429,6 +429,8 @@ def _peak_hint(case: Case, prob, x) -> str:
     """Why a run may have no steady state: the local I beyond the peak of mu1/C."""
     from .rectilinear import _peak_of_mu_over_c
 
+    if case.admissibility().well_posed:  # mu1/C >= tan(theta) up to the cap: no such cause
+        return ""
     peak = _peak_of_mu_over_c(case.rheology)
     if peak is None:
         return ""
