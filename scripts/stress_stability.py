@@ -218,6 +218,8 @@ def execute(run: dict, timeout: float) -> dict:
             rc, msg = None, f"no outcome within {timeout:g} s"
         out["wall_s"] = round(time.perf_counter() - t0, 2)
         out["rc"] = "" if rc is None else rc
+        # no machine's paths in the table: the repository as ".", the run folder as OUT
+        msg = msg.replace(str(tmp), "OUT").replace(str(ROOT) + "/", "")
         out["message"] = msg.replace("\n", " ")[:600]
         if rc == 0:
             sol = tmp / "solution.nc"
