@@ -1128,7 +1128,7 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     ladder.
 
     A law with a yield stress ratio (mu1(0) > 0: Jop, constant, linear) on a slope just above
-    its flow threshold has static zones near the contact lines, where |D| -> 0 and the
+    its flow threshold has static zones (at the base of a deep centre), where |D| -> 0 and the
     regularised stress mu1 p D/sqrt(|D|^2 + delta^2) is a viscous fluid of viscosity
     mu1 p/delta: at delta = 1e-6 no step from the asymptotic start converges. The ladder
     solves at delta = 1e-3 first (with the grid sequence), then at each decade down to
@@ -1194,19 +1194,19 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
             m = threshold_margin(rheology, theta)
             why = (f"the slope is {100 * m:.3g} % above the flow threshold mu1(0)/C(0) = "
                    f"{float(rheology.mu1(0.0) / rheology.C(0.0)):.4g} of these laws, so "
-                   "static zones are expected near the contact lines, where the regularised "
-                   "stress is a fluid of viscosity mu1 p/delta" if m is not None else
+                   "static zones are expected where lateral shear lowers the basal stress "
+                   "ratio below it; there the regularised stress is a fluid of viscosity "
+                   "mu1 p/delta" if m is not None else
                    "the regularisation ladder")
             if sol is None:  # not even the first rung: the first error says most
                 raise (exc if first is None else first) from None
-            last = dict(sol.counts)
             raise SolverError(
                 f"{exc} (regularisation ladder: {why}; converged at delta = "
                 f"{rungs[k - 1]:.0e}, not at {d:.0e}: the state at {rungs[k - 1]:.0e} is kept; "
                 "use a larger [solver] regularisation, or mu1 = barker-gray, regularised at "
                 "low I)", solution=FullSolution(sol.problem, sol.x, sol.iterations,
                                                 sol.residual, sol.norms, sol.history,
-                                                sol.wall_time_s, counts=last,
+                                                sol.wall_time_s, counts=dict(sol.counts),
                                                 note=f"not a steady state of the case: the "
                                                      f"steady state at regularisation "
                                                      f"{rungs[k - 1]:.0e}")) from exc

@@ -426,14 +426,12 @@ def _well_posedness_diagnostic(case: Case, fields: dict, attrs: dict, log) -> No
 
 
 def _peak_hint(case: Case, prob, x) -> str:
-    """Why a run may have no steady state: the local I beyond the peak of mu1/C."""
-    from .rectilinear import _peak_of_mu_over_c
-
-    if case.admissibility().well_posed:  # mu1/C >= tan(theta) up to the cap: no such cause
+    """Why a run may have no steady state: the local I beyond the peak of mu1/C (only for
+    laws run with ``admissibility = "warn"``; admissible laws have no such cause)."""
+    a = case.admissibility()
+    if a.well_posed:
         return ""
-    peak = _peak_of_mu_over_c(case.rheology)
-    if peak is None:
-        return ""
+    peak = a.I_peak
     try:
         i_max = float(np.max(prob.fields(x)[1]["inertial_number"]))
     except (ValueError, FloatingPointError):

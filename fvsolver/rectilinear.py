@@ -353,6 +353,9 @@ def solve_rectilinear(channel: Channel, rheology: Rheology, theta: float, epsilo
     if not rheology.N2.is_zero:
         raise PhysicsError("the rectilinear state is exact only for N2 = 0; this case has "
                            f"N2 = {rheology.N2.to_dict()}", key="rheology.N2")
+    if rheology.N1.name not in ("constant", "linear"):  # face_pressure solves these exactly
+        raise InputError(f"the rectilinear solver takes N1 constant or linear; this case has "
+                         f"N1 = {rheology.N1.to_dict()}", key="rheology.N1")
     if I_char is None:
         I_char = rheology.characteristic_inertial_number(theta)
     asym = solve_asymptotic(channel, rheology, theta, epsilon, I_char)

@@ -59,8 +59,8 @@ def threshold_margin(rheology: Rheology, theta: float) -> float | None:
 
 
 def static_zones_expected(rheology: Rheology, theta: float) -> bool:
-    """A yield stress ratio mu1(0)/C(0) within STATIC_MARGIN below tan(theta): near the
-    contact lines the finite-eps stress ratio drops below it and the grains stop there."""
+    """A yield stress ratio mu1(0)/C(0) within STATIC_MARGIN below tan(theta): where lateral
+    shear lowers the basal stress ratio below it (the base of a deep centre) grains stop."""
     m = threshold_margin(rheology, theta)
     return m is not None and m < STATIC_MARGIN
 
@@ -204,11 +204,6 @@ def _scan(rheology: Rheology, theta: float, i0: float):
     tail = tail[c[k_peak:] > 0]
     return (float(grid[k_peak]), float(r[k_peak]), i_fall, i_c_zero, float(r[-1]),
             float(np.min(tail)) if tail.size else float("nan"))
-
-
-def _growing_linear(law: Law, sign: int) -> bool:
-    """A linear N law that makes C grow with I (N1 rising: sign +1; N2 falling: sign -1)."""
-    return law.name == "linear" and sign * law.params["b"] > 0
 
 
 def _admissible(rh: Rheology, theta: float) -> bool:
