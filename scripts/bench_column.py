@@ -22,8 +22,8 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-from fvsolver.column import exact_bagnold, solve_column
-from fvsolver.rheology import make_rheology
+from fvsolver.model.rheology import make_rheology
+from fvsolver.solvers.column import exact_bagnold, solve_column
 
 RHEOLOGY = {"mu1": {"law": "jop", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0.279},
             "N1": 0.1, "N2": -0.1}
@@ -31,8 +31,8 @@ THETA = math.radians(29.0)
 COLD = """
 import math, time
 t0 = time.perf_counter()
-from fvsolver.column import solve_column
-from fvsolver.rheology import make_rheology
+from fvsolver.solvers.column import solve_column
+from fvsolver.model.rheology import make_rheology
 rh = make_rheology({rh!r})
 th = math.radians(29.0)
 solve_column(rh, th, rh.characteristic_inertial_number(th), 32)
@@ -84,7 +84,7 @@ def main() -> None:
     cold = cold_start()
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
-        "## Flat-bed column (Bagnold), `fvsolver.column.solve_column`",
+        "## Flat-bed column (Bagnold), `fvsolver.solvers.column.solve_column`",
         "",
         f"- date: {stamp}; machine: {machine()}",
         "- command: `.venv/bin/python scripts/bench_column.py --out docs/performance.md`",

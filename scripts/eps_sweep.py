@@ -29,7 +29,7 @@ CHANNELS = {"b = 4 y^2 (parabola-29deg)": [],
 
 
 def run(ny: int, nsigma: int) -> dict:
-    from fvsolver.sweep import sweep
+    from fvsolver.front.sweep import sweep
 
     out = {}
     for label, extra in CHANNELS.items():

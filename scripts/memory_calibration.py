@@ -11,10 +11,10 @@ import time
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fvsolver.asymptotic import solve_asymptotic
-from fvsolver.case import load_case
+from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.errors import SolverError
-from fvsolver.full import FullProblem, initial_state, pseudo_time
+from fvsolver.io.case import load_case
+from fvsolver.solvers.full.core import FullProblem, initial_state, pseudo_time
 
 
 def peak_rss() -> int:

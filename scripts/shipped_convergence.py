@@ -30,7 +30,7 @@ GRIDS = [(32, 8), (64, 16), (128, 32), (256, 64)]
 
 
 def run(case: str, ny: int, n: int, timeout: float) -> dict:
-    from fvsolver.netcdf import read
+    from fvsolver.io.netcdf import read
 
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "fvsolver", "run", str(ROOT / "cases" / case), "--out",

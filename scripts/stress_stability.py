@@ -165,7 +165,7 @@ def _cmd(case, out, sets, resume=False, wall=None):
 
 def check_solution(path: Path, symmetric: bool, control_area: bool) -> list[str]:
     """The checks of a converged run; returns the failures (empty: all passed)."""
-    from fvsolver.netcdf import read
+    from fvsolver.io.netcdf import read
 
     d, a = read(path)
     bad = []

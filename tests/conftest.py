@@ -46,6 +46,6 @@ GLASS_BEADS = {"law": "jop", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0.279}
 @pytest.fixture
 def reference_rheology():
     """The reference scene's rheology: Jop glass beads, N1 = 0.1, N2 = -0.1."""
-    from fvsolver.rheology import make_rheology
+    from fvsolver.model.rheology import make_rheology
 
     return make_rheology({"mu1": GLASS_BEADS, "N1": 0.1, "N2": -0.1})

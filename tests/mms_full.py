@@ -61,8 +61,8 @@ import numpy as np
 import sympy as sym
 from scipy.optimize import brentq
 
-from fvsolver.channel import Polynomial
-from fvsolver.rheology import make_rheology
+from fvsolver.model.channel import Polynomial
+from fvsolver.model.rheology import make_rheology
 
 COEFFS = [0.0, 0.3, 4.0, 1.0]
 C0 = 0.5  # level of the contact lines

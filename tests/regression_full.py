@@ -28,7 +28,7 @@ def reference_path(name: str) -> Path:
 
 
 def run_case(name: str, out: Path) -> Path:
-    from fvsolver.cli import main
+    from fvsolver.front.cli import main
 
     case, overrides = CASES[name]
     args = ["run", str(ROOT / "cases" / case), "--out", str(out), "--quiet",

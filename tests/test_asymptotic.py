@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from fvsolver.asymptotic import solve_asymptotic
-from fvsolver.channel import Cosine, Parabola, Polynomial, Power, Table
-from fvsolver.rheology import make_rheology
+from fvsolver.asymptotic.solution import solve_asymptotic
+from fvsolver.model.channel import Cosine, Parabola, Polynomial, Power, Table
+from fvsolver.model.rheology import make_rheology
 
 from .conftest import GLASS_BEADS
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from fvsolver.channel import Cosine, Parabola, Polynomial, Power, Table, read_table
 from fvsolver.errors import InputError
+from fvsolver.model.channel import Cosine, Parabola, Polynomial, Power, Table, read_table
 
 SHAPES = {
     "parabola": Parabola(),

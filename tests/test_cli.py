@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fvsolver import netcdf
-from fvsolver.case import load_case
-from fvsolver.cli import main
+from fvsolver.front.cli import main
+from fvsolver.io import netcdf
+from fvsolver.io.case import load_case
 
 ROOT = Path(__file__).resolve().parents[1]
 GOOD = textwrap.dedent("""\
@@ -145,8 +145,8 @@ def test_a_run_that_does_not_converge_exits_3_and_keeps_the_last_good_state(tmp_
     assert "residual" in err and "restart.nc" in err and "steps" in err
     out = d / "output"
     assert not (out / "solution.nc").exists()
-    from fvsolver.full import FullProblem
-    from fvsolver.restart import read_restart
+    from fvsolver.io.restart import read_restart
+    from fvsolver.solvers.full.core import FullProblem
 
     case = load_case(d)
     prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,

@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from fvsolver.column import (
+from fvsolver.kernels import column as kc
+from fvsolver.model.rheology import make_rheology
+from fvsolver.solvers.column import (
     column_residual_reference,
     exact_bagnold,
     solve_column,
 )
-from fvsolver.kernels import column as kc
-from fvsolver.rheology import make_rheology
 
 from .conftest import GLASS_BEADS
 

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from fvsolver.asymptotic import solve_asymptotic
-from fvsolver.channel import Parabola
-from fvsolver.full import FullProblem, initial_state, smallest_singular_value
-from fvsolver.rheology import make_rheology
+from fvsolver.asymptotic.solution import solve_asymptotic
+from fvsolver.model.channel import Parabola
+from fvsolver.model.rheology import make_rheology
+from fvsolver.solvers.full.core import FullProblem, initial_state, smallest_singular_value
 
 from .conftest import GLASS_BEADS
 

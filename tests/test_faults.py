@@ -13,12 +13,12 @@ import netCDF4
 import numpy as np
 import pytest
 
-from fvsolver import full as fvfull
-from fvsolver import resources
-from fvsolver.case import load_case
-from fvsolver.cli import main
 from fvsolver.errors import SolverError
-from fvsolver.pipeline import Log, Progress
+from fvsolver.front.cli import main
+from fvsolver.front.pipeline import Log, Progress
+from fvsolver.io import resources
+from fvsolver.io.case import load_case
+from fvsolver.solvers.full import core as fvfull
 
 from .test_cli import GOOD, make_case
 

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from fvsolver.asymptotic import solve_asymptotic
-from fvsolver.channel import Parabola, Polynomial
-from fvsolver.column import solve_column
+from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.errors import SolverError
-from fvsolver.full import FullProblem, initial_state, pseudo_time, solve_full
-from fvsolver.full_reference import reference_residual
-from fvsolver.rheology import make_rheology
+from fvsolver.model.channel import Parabola, Polynomial
+from fvsolver.model.rheology import make_rheology
+from fvsolver.solvers.column import solve_column
+from fvsolver.solvers.full.core import FullProblem, initial_state, pseudo_time, solve_full
+from fvsolver.solvers.full.reference import reference_residual
 
 from .conftest import GLASS_BEADS
 
@@ -202,11 +202,11 @@ def test_manufactured_cache_equals_the_sympy_build():
 
 
 def test_paper_stress_equals_the_package_stress_with_every_term_on():
-    """The sympy transcription of (3.6) against fvsolver.stress.stress_reference and the
+    """The sympy transcription of (3.6) against fvsolver.model.stress.stress_reference and the
     kernel, at the manufactured fields (advection, DW - WD, N1, N2 all non-zero): the only
     check of the stress with (u.grad)D on that does not share the package's code."""
     from fvsolver.kernels.stress import stress
-    from fvsolver.stress import COMPONENTS, stress_reference, velocity_gradient
+    from fvsolver.model.stress import COMPONENTS, stress_reference, velocity_gradient
 
     from .mms_full import DELTA, EPS, manufactured
 
@@ -240,11 +240,11 @@ def test_paper_stress_equals_the_package_stress_with_every_term_on():
 
 
 def test_n2_zero_agrees_with_the_independent_rectilinear_solver():
-    """N2 = 0: the full solver against fvsolver.rectilinear (its own discretisation and
+    """N2 = 0: the full solver against fvsolver.solvers.rectilinear (its own discretisation and
     Newton on the x-momentum alone) at eps = 0.1 on 16x8, 32x16, 64x32: no secondary flow,
     a flat surface, and fill level and u agreeing better on each finer grid (measured: fill
     9.6e-4, 2.9e-4, 8.3e-5; max u 2.2 %, 0.85 %, 0.36 %)."""
-    from fvsolver.rectilinear import solve_rectilinear
+    from fvsolver.solvers.rectilinear.solver import solve_rectilinear
 
     rh = _rheology(0.1, 0.0)
     dfill, du = [], []
@@ -374,7 +374,7 @@ def test_asymptotic_limit_over_the_paper_range():
 
 
 def test_half_problem_jacobian_equals_dense_finite_differences(rng):
-    from fvsolver.full import HalfProblem
+    from fvsolver.solvers.full.core import HalfProblem
 
     rh = _rheology()
     ich = rh.characteristic_inertial_number(THETA)

@@ -1,7 +1,7 @@
 """``fvsolver infer`` (paper section 6): algebra, recovery, uncertainty coverage, bad input, CLI.
 
 Data are generated here from the forward model (the section-4 asymptotic solution of a
-dimensional parabolic channel, :func:`fvsolver.inverse.forward_profile`); the shipped
+dimensional parabolic channel, :func:`fvsolver.inference.inverse.forward_profile`); the shipped
 synthetic files are checked only at the end.
 """
 
@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fvsolver import inverse as inv
-from fvsolver.cli import main
 from fvsolver.errors import InputError
-from fvsolver.rheology import make_rheology
+from fvsolver.front.cli import main
+from fvsolver.inference import inverse as inv
+from fvsolver.model.rheology import make_rheology
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "cases" / "synthetic-profiles"
@@ -431,7 +431,7 @@ FULL_RHEOLOGY = {"mu1": {"law": "jop", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0.27
 @pytest.fixture(scope="module")
 def full_synthetic():
     """A profile made by the full solver (N2 = -0.12, eps ~ 0.06, Fr ~ 2.7), small noise."""
-    from fvsolver.inverse_full import full_forward_profile
+    from fvsolver.inference.full_fit import full_forward_profile
 
     params = {"theta_deg": 26.0, "flux_kg_s": 0.08, "grain_diameter_m": 150e-6,
               "particle_density_kg_m3": 2500.0, "volume_fraction": 0.6, "gravity_m_s2": 9.81}
@@ -443,8 +443,8 @@ def full_synthetic():
 
 
 def test_full_model_correction_recovers_n2_of_a_full_solver_profile(full_synthetic):
-    from fvsolver.inverse import estimate
-    from fvsolver.inverse_full import full_model_fit
+    from fvsolver.inference.full_fit import full_model_fit
+    from fvsolver.inference.inverse import estimate
 
     y, s, b, truth, params = full_synthetic
     est = estimate(y, s, b, params, 0.1, name="full-synthetic")
@@ -459,8 +459,8 @@ def test_full_model_correction_recovers_n2_of_a_full_solver_profile(full_synthet
 
 
 def test_full_model_correction_with_the_area_fitted(full_synthetic):
-    from fvsolver.inverse import estimate
-    from fvsolver.inverse_full import full_model_fit
+    from fvsolver.inference.full_fit import full_model_fit
+    from fvsolver.inference.inverse import estimate
 
     y, s, b, truth, params = full_synthetic
     est = estimate(y, s, b, params, 0.1, name="full-synthetic")
@@ -472,7 +472,7 @@ def test_full_model_correction_with_the_area_fitted(full_synthetic):
 
 
 def test_full_model_option_on_the_command_line(tmp_path, capsys):
-    from fvsolver.cli import main
+    from fvsolver.front.cli import main
 
     rh = tmp_path / "rheology.toml"
     rh.write_text('[rheology]\nmu1 = { law = "jop", mu_s = 0.382, mu_2 = 0.643, I_0 = 0.279 }'
@@ -551,8 +551,8 @@ def test_an_unusual_inertial_number_is_a_warning(tmp_path, capsys, scene):
 def test_depth_width_ratio_limits():
     from types import SimpleNamespace
 
-    from fvsolver.inverse_checks import check_estimate
-    from fvsolver.profiles import Profile
+    from fvsolver.inference.checks import check_estimate
+    from fvsolver.inference.profiles import Profile
 
     y = np.linspace(-0.05, 0.05, 11)
     prof = Profile("deep.csv", y, y, y, {**params(25.0, 0.085), "units": "m"},
@@ -622,7 +622,7 @@ def test_several_files_one_missing(tmp_path, capsys, scene):
 
 
 def test_the_full_model_refuses_laws_the_full_problem_cannot_carry(full_synthetic):
-    from fvsolver.inverse_full import FullModel
+    from fvsolver.inference.full_fit import FullModel
 
     y, _, b, _, params = full_synthetic
     laws = {"mu1": FULL_RHEOLOGY["mu1"], "N1": {"law": "linear", "a": 0.1, "b": 0.3}}

@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fvsolver import netcdf
-from fvsolver.asymptotic import solve_asymptotic
-from fvsolver.channel import Polynomial
-from fvsolver.rheology import make_rheology
+from fvsolver.asymptotic.solution import solve_asymptotic
+from fvsolver.io import netcdf
+from fvsolver.model.channel import Polynomial
+from fvsolver.model.rheology import make_rheology
 
 from .conftest import GLASS_BEADS
 
@@ -97,8 +97,8 @@ OVERRIDES = ["grid.ny=24", "grid.nsigma=8", 'solver.method="full"', "output.figu
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
     """``compare`` run from Python (no command line): the four files it writes."""
-    from fvsolver.case import load_case
-    from fvsolver.pipeline import Log, run_compare
+    from fvsolver.front.pipeline import Log, run_compare
+    from fvsolver.io.case import load_case
 
     root = Path(__file__).resolve().parents[1]
     case = load_case(root / "cases" / "parabola-29deg", OVERRIDES)

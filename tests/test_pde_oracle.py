@@ -2,7 +2,7 @@
 
 The oracle marches du/dt = d(sigma_xz)/dz + tan(theta) on a ``pde.CartesianGrid([[0, 1]], n)``
 to steady state, where sigma_xz = mu1(I) p u_z / sqrt(u_z^2 + 4 delta^2) and the pressure
-follows from the normal balance as in :func:`fvsolver.column.solve_column`:
+follows from the normal balance as in :func:`fvsolver.solvers.column.solve_column`:
 p = (1 - z)/C(I) with I = I_char sqrt(u_z^2 + 4 delta^2)/sqrt(p), a pointwise fixed point.
 
 Independent of fvsolver: the grid, the derivative operators and their ghost-cell boundary
@@ -36,8 +36,8 @@ import numpy as np
 import pde
 import pytest
 
-from fvsolver.column import exact_bagnold, solve_column
-from fvsolver.rheology import make_rheology
+from fvsolver.model.rheology import make_rheology
+from fvsolver.solvers.column import exact_bagnold, solve_column
 
 from .conftest import GLASS_BEADS
 

@@ -1,4 +1,5 @@
-"""The exact rectilinear state (N2 = 0) on the terrain-following grid (fvsolver.rectilinear).
+"""The exact rectilinear state (N2 = 0) on the terrain-following grid
+(fvsolver.solvers.rectilinear.solver).
 
 Ladder: the pressure closure makes the state exact (sigma_yy = sigma_zz = -(s - z),
 sigma_yz = 0); the coloured Jacobian equals the dense one; a manufactured solution converges
@@ -11,13 +12,15 @@ import math
 import numpy as np
 import pytest
 
-from fvsolver.asymptotic import solve_asymptotic
-from fvsolver.channel import Parabola, Polynomial
-from fvsolver.column import solve_column
+from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.errors import PhysicsError, SolverError
-from fvsolver.grid import TerrainGrid
 from fvsolver.kernels.stress import XY, XZ, YY, YZ, ZZ
-from fvsolver.rectilinear import (
+from fvsolver.model.channel import Parabola, Polynomial
+from fvsolver.model.rheology import make_rheology
+from fvsolver.model.stress import stress_reference, velocity_gradient
+from fvsolver.solvers.column import solve_column
+from fvsolver.solvers.rectilinear.grid import TerrainGrid
+from fvsolver.solvers.rectilinear.solver import (
     Problem,
     face_pressure,
     face_stresses,
@@ -28,8 +31,6 @@ from fvsolver.rectilinear import (
     residual,
     solve_rectilinear,
 )
-from fvsolver.rheology import make_rheology
-from fvsolver.stress import stress_reference, velocity_gradient
 
 from .conftest import GLASS_BEADS
 

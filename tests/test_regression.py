@@ -7,7 +7,7 @@ They complement the verification tests (test_full.py); the files are regenerated
 import numpy as np
 import pytest
 
-from fvsolver import netcdf
+from fvsolver.io import netcdf
 
 from .regression_full import CASES, reference_path, run_case
 

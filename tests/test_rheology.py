@@ -7,7 +7,7 @@ import pytest
 
 from fvsolver.errors import InputError, PhysicsError
 from fvsolver.kernels import laws as k
-from fvsolver.rheology import (
+from fvsolver.model.rheology import (
     barker_gray_well_posedness,
     make_law,
     make_rheology,

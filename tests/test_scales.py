@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from fvsolver.asymptotic import solve_asymptotic
-from fvsolver.channel import Parabola, Polynomial
-from fvsolver.scales import dimensional_scales, froude_number, nondimensionalise
+from fvsolver.asymptotic.solution import solve_asymptotic
+from fvsolver.model.channel import Parabola, Polynomial
+from fvsolver.model.scales import dimensional_scales, froude_number, nondimensionalise
 
 LAB = dict(flux=0.085, grain_diameter=150e-6, particle_density=2500.0, volume_fraction=0.6,
            gravity=9.81)

@@ -5,14 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from fvsolver.channel import Parabola
-from fvsolver.full import (
+from fvsolver.model.channel import Parabola
+from fvsolver.model.rheology import make_rheology
+from fvsolver.solvers.full.core import (
     regularisation_ladder,
     solve_full,
     static_zones_expected,
     threshold_margin,
 )
-from fvsolver.rheology import make_rheology
 
 from .conftest import GLASS_BEADS
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from fvsolver.kernels.stress import stress
-from fvsolver.rheology import make_rheology
-from fvsolver.stress import COMPONENTS, stress_reference, velocity_gradient
+from fvsolver.model.rheology import make_rheology
+from fvsolver.model.stress import COMPONENTS, stress_reference, velocity_gradient
 
 from .conftest import GLASS_BEADS
 

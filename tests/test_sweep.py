@@ -5,9 +5,9 @@ import math
 
 import pytest
 
-from fvsolver.cli import main
-from fvsolver.rheology import make_rheology
-from fvsolver.sweep import run_one, split_values
+from fvsolver.front.cli import main
+from fvsolver.front.sweep import run_one, split_values
+from fvsolver.model.rheology import make_rheology
 
 from .conftest import GLASS_BEADS
 from .test_cli import make_case
@@ -44,7 +44,7 @@ def test_sweep_rejects_a_bad_value_before_running(tmp_path, capsys):
 
 
 def test_sweep_with_the_full_solver_compares_with_the_asymptotics(tmp_path):
-    from fvsolver import netcdf
+    from fvsolver.io import netcdf
 
     d = make_case(tmp_path)
     assert main(["sweep", str(d), "--set", "solver.method=\"full\"",
@@ -75,7 +75,7 @@ def counting_runner(monkeypatch, fail=None):
     """Replace the sweep's runner by one that records its calls and, for the overrides
     containing a key of ``fail``, raises the matching exception (or does so on the n-th
     call for an integer key)."""
-    from fvsolver import sweep as sweep_mod
+    from fvsolver.front import sweep as sweep_mod
 
     calls = []
 
@@ -110,7 +110,7 @@ def test_a_run_failing_while_solving_does_not_stop_the_sweep(tmp_path, capsys):
 
 
 def test_the_table_is_written_as_the_runs_finish(tmp_path, monkeypatch, capsys):
-    from fvsolver import sweep as sweep_mod
+    from fvsolver.front import sweep as sweep_mod
 
     d = make_case(tmp_path)
     table = d / "output" / "sweep" / "sweep.csv"

@@ -6,10 +6,15 @@ import re
 import numpy as np
 import pytest
 
-from fvsolver.cli import main
+from fvsolver.front.cli import main
 from fvsolver.kernels.stress import I_CAP
-from fvsolver.rheology import make_law, make_rheology
-from fvsolver.wellposed import analyse, first_order_criterion, first_order_window, ill_posed_flag
+from fvsolver.model.rheology import make_law, make_rheology
+from fvsolver.model.wellposed import (
+    analyse,
+    first_order_criterion,
+    first_order_window,
+    ill_posed_flag,
+)
 
 from .conftest import GLASS_BEADS
 

@@ -1,8 +1,9 @@
 """Rheology laws as numba kernels: one scalar function per quantity, dispatched on a law code.
 
 A law is a pair ``(code, p)``: an integer code and a float64 parameter array, packed by
-:class:`fvsolver.rheology.Law`. The NumPy implementation in :mod:`fvsolver.rheology` is the
-reference; ``tests/test_rheology.py`` holds these kernels to it.
+:class:`fvsolver.model.rheology.Law`. The NumPy implementation in
+:mod:`fvsolver.model.rheology` is the reference; ``tests/test_rheology.py`` holds
+these kernels to it.
 
 Parameter layouts (``p``):
 

@@ -17,7 +17,7 @@ I = I_char * 2 |D|_d / sqrt(p) (3.33):
 with D' = D - tr(D)/3 1 (equal to D when the flow is incompressible, as in (3.6)).
 
 Components are returned in the order xx, yy, zz, xy, xz, yz. The NumPy reference is
-:func:`fvsolver.stress.stress_reference`; ``tests/test_stress.py`` holds the two together.
+:func:`fvsolver.model.stress.stress_reference`; ``tests/test_stress.py`` holds the two together.
 """
 
 from __future__ import annotations

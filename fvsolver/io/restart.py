@@ -14,10 +14,10 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
-from . import __version__
-from .atomic import atomic_path
-from .errors import InputError
-from .full import FullProblem
+from fvsolver import __version__
+from fvsolver.errors import InputError
+from fvsolver.io.atomic import atomic_path
+from fvsolver.solvers.full.core import FullProblem
 
 #: long_name of every variable of a checkpoint (all dimensionless, units "1")
 LONG_NAMES = {
@@ -93,7 +93,7 @@ def read_restart(path: Path, prob: FullProblem) -> tuple[np.ndarray, dict]:
     x = prob.pack(data["u"], data["v"], data["w"], data["p"], data["s"], yl, yr)
     if not np.all(np.isfinite(x)):
         raise InputError("the checkpoint holds NaN or Inf", file=str(path), key="--resume")
-    from .full import _admissible
+    from fvsolver.solvers.full.core import _admissible
 
     if not _admissible(prob, x):
         raise InputError("the checkpoint is not a usable state (contact lines out of order or "

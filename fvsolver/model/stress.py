@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels.stress import I_CAP
-from .rheology import Rheology
+from fvsolver.kernels.stress import I_CAP
+from fvsolver.model.rheology import Rheology
 
 #: (i, j) index of each component in the order xx, yy, zz, xy, xz, yz
 COMPONENTS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))

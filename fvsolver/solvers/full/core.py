@@ -26,12 +26,12 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .asymptotic import Asymptotic, Grid, solve_asymptotic
-from .channel import Channel
-from .errors import InputError, SolverError
-from .kernels import full as kfull
-from .rheology import Rheology
-from .wellposed import static_zones_expected, threshold_margin
+from fvsolver.asymptotic.solution import Asymptotic, Grid, solve_asymptotic
+from fvsolver.errors import InputError, SolverError
+from fvsolver.kernels import full as kfull
+from fvsolver.model.channel import Channel
+from fvsolver.model.rheology import Rheology
+from fvsolver.model.wellposed import static_zones_expected, threshold_margin
 
 #: offsets (k_row - k_col, j_row - j_col) through which each unknown reaches the residual
 #: rows (min, max in k; min, max in j), measured from a dense finite-difference Jacobian

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SolverError
-from .kernels import column as _col
-from .rheology import Rheology
-from .stress import stress_reference, velocity_gradient
+from fvsolver.errors import SolverError
+from fvsolver.kernels import column as _col
+from fvsolver.model.rheology import Rheology
+from fvsolver.model.stress import stress_reference, velocity_gradient
 
 
 def column_residual_reference(u, dz, p_faces, rheology, i_char, delta, tan_theta):

@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import InputError, PhysicsError
-from .kernels import laws as _k
+from fvsolver.errors import InputError, PhysicsError
+from fvsolver.kernels import laws as _k
 
 #: Parameters of each law, in the order they are packed for the kernels.
 LAW_PARAMETERS: dict[str, tuple[str, ...]] = {

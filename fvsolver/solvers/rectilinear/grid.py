@@ -3,7 +3,7 @@
 The wetted interval [y_l, y_r] between the contact lines is mapped onto xi in [0, 1],
 y = y_l + L xi (L = y_r - y_l), and the depth onto sigma = (z - b)/h in [0, 1], h = s - b.
 Unknowns live at cell centres; arrays are indexed ``[k, j]`` = ``(sigma, xi)``, as the
-output grid :class:`fvsolver.asymptotic.Grid`.
+output grid :class:`fvsolver.asymptotic.solution.Grid`.
 
 Metric terms are exact, taken from the channel at centres and faces: b, b_y, h, h_y and the
 slope of a sigma line, z_y = b_y + sigma h_y. The xi-faces at the contact lines (xi = 0, 1)
@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .asymptotic import Grid
-from .channel import Channel
-from .errors import InputError
+from fvsolver.asymptotic.solution import Grid
+from fvsolver.errors import InputError
+from fvsolver.model.channel import Channel
 
 
 @dataclass
@@ -102,7 +102,8 @@ class TerrainGrid:
         return float(np.sum(f * self.h[None, :]) * self.dsigma * self.dxi * self.L)
 
     def output_grid(self) -> Grid:
-        """The same cell centres as :class:`fvsolver.asymptotic.Grid` (for netCDF, plots)."""
+        """The same cell centres as :class:`fvsolver.asymptotic.solution.Grid` (for netCDF,
+        plots)."""
         return Grid(y=self.y.copy(), sigma=self.sigma.copy(), b=self.b.copy(), s=self.s.copy())
 
     def colours(self) -> np.ndarray:

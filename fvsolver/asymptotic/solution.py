@@ -27,9 +27,9 @@ import numpy as np
 from scipy.integrate import IntegrationWarning, quad
 from scipy.optimize import brentq
 
-from .channel import Channel
-from .errors import PhysicsError
-from .rheology import Rheology, SteadyState
+from fvsolver.errors import PhysicsError
+from fvsolver.model.channel import Channel
+from fvsolver.model.rheology import Rheology, SteadyState
 
 
 @dataclass

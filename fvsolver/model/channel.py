@@ -2,7 +2,7 @@
 
 Dimensionless shapes follow (3.19): y in units of W, b in units of H, normalised so that a
 symmetric shape has b(0) = 0 and b(+-1/2) = 1 (H = b(W/2), eq. 3.17). Dimensional shapes are
-in metres; :func:`fvsolver.scales.nondimensionalise` turns them into dimensionless ones.
+in metres; :func:`fvsolver.model.scales.nondimensionalise` turns them into dimensionless ones.
 
 Every channel offers ``b``, ``b_y``, ``b_yy`` on arrays, the lowest point ``y_bottom`` and the
 contact lines of a fill level, ``contact_lines(level)``.
@@ -19,7 +19,7 @@ import numpy as np
 from scipy.interpolate import make_smoothing_spline
 from scipy.optimize import brentq, minimize_scalar
 
-from .errors import InputError
+from fvsolver.errors import InputError
 
 #: Parameters of each shape: (dimensionless mode, dimensional mode).
 SHAPE_PARAMETERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {

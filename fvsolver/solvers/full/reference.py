@@ -2,7 +2,7 @@
 
 This is a plain, literal transcription of section 12 ("The full solver"): every quantity is
 placed on the fine lattice of half-cell spacing, K = 0..2n (sigma), J = 0..2ny (xi), point by
-point with Python loops, and the stress comes from :func:`fvsolver.stress.stress_reference`
+point with Python loops, and the stress comes from :func:`fvsolver.model.stress.stress_reference`
 (the matrix transcription of section 7). It favours clarity over speed and is meant for tiny
 grids only. The tests hold the numba kernel (``fvsolver/kernels/full.py``) to it.
 
@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .stress import stress_reference, velocity_gradient
+from fvsolver.model.stress import stress_reference, velocity_gradient
 
 X, Y, Z = 0, 1, 2
 

@@ -32,12 +32,11 @@ import numpy as np
 from scipy.integrate import trapezoid
 from scipy.optimize import least_squares
 
-from . import __version__
-from .atomic import atomic_write
-from .errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
-from .inverse_checks import check_estimate, check_profile
-from .inverse_output import figure_profile, figure_summary, write_json, write_table
-from .profiles import (
+from fvsolver import __version__
+from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
+from fvsolver.inference.checks import check_estimate, check_profile
+from fvsolver.inference.output import figure_profile, figure_summary, write_json, write_table
+from fvsolver.inference.profiles import (
     FILE_KEYS,
     MIN_WETTED,
     UNITS,
@@ -45,6 +44,7 @@ from .profiles import (
     collect_files,
     read_profile,
 )
+from fvsolver.io.atomic import atomic_write
 
 # ---- estimation settings ------------------------------------------------------------------
 #: Wetted threshold, in noise standard deviations of s - b (see :func:`estimate`).
@@ -468,9 +468,9 @@ def parabola_scene(theta_deg: float, flux_kg_s: float, radius_m: float, rheology
                    volume_fraction: float, gravity_m_s2: float):
     """(rheology, theta, I_char, channel, scales, dimensionless channel) of a dimensional
     parabolic channel b = y^2 / (2 R): the set-up of the synthetic forward models."""
-    from .channel import Parabola
-    from .rheology import make_rheology
-    from .scales import dimensional_scales, nondimensionalise
+    from fvsolver.model.channel import Parabola
+    from fvsolver.model.rheology import make_rheology
+    from fvsolver.model.scales import dimensional_scales, nondimensionalise
 
     rheo = make_rheology(rheology)
     theta = math.radians(theta_deg)
@@ -494,7 +494,7 @@ def forward_profile(theta_deg: float, flux_kg_s: float, radius_m: float, rheolog
     ``y`` defaults to -40 mm ... 40 mm every 0.1 mm. ``truth`` holds I0, N1, N2, C, mu1, r, the
     scales, the contact lines and S.
     """
-    from .asymptotic import solve_asymptotic
+    from fvsolver.asymptotic.solution import solve_asymptotic
 
     rheo, theta, i_char, channel, sc, nd = parabola_scene(
         theta_deg, flux_kg_s, radius_m, rheology, grain_diameter_m, particle_density_kg_m3,
@@ -674,7 +674,7 @@ def _infer_one(path: Path, cli: dict, args, n1, rheology, k: int, out: Path,
     prof = read_profile(path, cli)
     rec, est = infer_profile(prof, n1, args.bootstrap, args.seed + k)
     if rheology is not None:
-        from .inverse_full import full_model_fit
+        from fvsolver.inference.full_fit import full_model_fit
 
         try:
             rec["full_model"] = full_model_fit(prof.y, prof.s, prof.b, prof.params,
@@ -724,11 +724,11 @@ def main_infer(args) -> int:
         raise InputError(f"--N1 {n1!r} is not allowed; allowed: a finite number", key="--N1")
     rheology = None
     if getattr(args, "full_model", None):
-        from .inverse_full import read_rheology
+        from fvsolver.inference.full_fit import read_rheology
 
         rheology = read_rheology(args.full_model)
         try:
-            from .rheology import make_rheology
+            from fvsolver.model.rheology import make_rheology
 
             make_rheology({**rheology, "N2": 0.0})
         except InputError as exc:

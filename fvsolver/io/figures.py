@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .atomic import atomic_write  # noqa: E402
+from fvsolver.io.atomic import atomic_write  # noqa: E402
 
 SURFACE = dict(color="tab:red", lw=1.5)
 BASE = dict(color="saddlebrown", lw=1.5)

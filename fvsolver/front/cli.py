@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import __version__
-from .case import dump_toml, load_case
-from .errors import EXIT_INPUT, InputError, Interrupted, SolverError
-from .pipeline import (
+from fvsolver import __version__
+from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError
+from fvsolver.front.pipeline import (
     Log,
     format_numbers,
     output_dir,
@@ -17,6 +16,7 @@ from .pipeline import (
     run_full,
     write_resolved,
 )
+from fvsolver.io.case import dump_toml, load_case
 
 
 def _case_args(p: argparse.ArgumentParser, out: bool = True) -> None:
@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     _case_args(p, out=False)
 
     p = sub.add_parser("infer", help="infer I, mu1 and N2 from measured surface profiles")
-    from .inverse import add_arguments  # local: keeps `check` start-up light
+    from fvsolver.inference.inverse import add_arguments  # local: keeps `check` start-up light
 
     add_arguments(p)
     return parser
@@ -91,11 +91,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def _dispatch(args) -> int:
     if args.command == "infer":
-        from .inverse import main_infer
+        from fvsolver.inference.inverse import main_infer
 
         return main_infer(args)
     if args.command == "sweep":
-        from .sweep import SweepError, sweep
+        from fvsolver.front.sweep import SweepError, sweep
 
         if args.workers < 1:
             raise InputError(f"--workers {args.workers}: must be >= 1", key="--workers")

@@ -1,6 +1,6 @@
 """The full-model correction of ``fvsolver infer`` (issue: inference, step 4).
 
-The shallow inference (:mod:`fvsolver.inverse`) reads N2 off the leading-order relation
+The shallow inference (:mod:`fvsolver.inference.inverse`) reads N2 off the leading-order relation
 s_y = r b_y. At the measured eps and Fr the full solver's surface differs from that relation
 (docs/numerics.md section 12), so here N2 is fitted through the full solver instead:
 
@@ -28,11 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .channel import Table
-from .errors import InputError, SolverError
-from .rheology import make_rheology
-from .scales import dimensional_scales, nondimensionalise
-from .wellposed import analyse
+from fvsolver.errors import InputError, SolverError
+from fvsolver.model.channel import Table
+from fvsolver.model.rheology import make_rheology
+from fvsolver.model.scales import dimensional_scales, nondimensionalise
+from fvsolver.model.wellposed import analyse
 
 GRID = (48, 12)  # ny, nsigma of the full solves
 
@@ -101,7 +101,7 @@ class FullModel:
 
     def surface(self, n2: float, area_m2: float | None = None) -> np.ndarray:
         """The full solver's s(y) in metres at the profile's points (s = b where dry)."""
-        from .full import solve_full
+        from fvsolver.solvers.full.core import solve_full
 
         rheo, i_char, sc, nd = self._setup(n2)
         ny, n = self.grid
@@ -210,8 +210,8 @@ def full_forward_profile(theta_deg: float, flux_kg_s: float, radius_m: float, rh
                          grid=GRID) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Noise-free ``(y, s, b, truth)`` in metres made by the full solver (not the asymptotics)
     for a dimensional parabolic channel b = y^2 / (2 R): synthetic data for the correction."""
-    from .full import solve_full
-    from .inverse import parabola_scene
+    from fvsolver.inference.inverse import parabola_scene
+    from fvsolver.solvers.full.core import solve_full
 
     rheo, theta, i_char, channel, sc, nd = parabola_scene(
         theta_deg, flux_kg_s, radius_m, rheology, grain_diameter_m, particle_density_kg_m3,

@@ -10,12 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import netcdf, plotting
-from .asymptotic import Asymptotic, solve_asymptotic
-from .atomic import atomic_write
-from .case import Case, dump_toml
-from .column import solve_column
-from .errors import SolverError
+from fvsolver.asymptotic.solution import Asymptotic, solve_asymptotic
+from fvsolver.errors import SolverError
+from fvsolver.io import figures as plotting
+from fvsolver.io import netcdf
+from fvsolver.io.atomic import atomic_write
+from fvsolver.io.case import Case, dump_toml
+from fvsolver.solvers.column import solve_column
 
 
 class Log:
@@ -140,8 +141,8 @@ def _whole(prob, x):
 
 
 class Progress:
-    """What the full solver is doing, stage by stage (fvsolver.full.Monitor): one line per
-    stage (each grid of the sequence, each continuation point), every pseudo-time step and
+    """What the full solver is doing, stage by stage (fvsolver.solvers.full.Monitor): one
+    line per stage (each grid of the sequence, each continuation point), every pseudo-time step and
     rejected try in log.txt, and on the terminal for the final stage and for any stage that
     runs longer than LOUD_AFTER_S; an ETA only while the residual falls at a useful rate
     ("stalled" otherwise). It enforces ``max_wall_time_s`` and keeps the current state (for
@@ -261,9 +262,15 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
             log("--resume: the flat bed is one column, solved directly (no checkpoint used)")
         return _run_flat(case, out, log)
     case.require_admissible(warn=log)  # laws mu1/C cannot carry at the surface: exit 2
-    from .errors import Interrupted
-    from .full import FullProblem, SolverStopped, prolong, solve_full
-    from .restart import STAGES, case_identity, check_identity, read_restart, write_restart
+    from fvsolver.errors import Interrupted
+    from fvsolver.io.restart import (
+        STAGES,
+        case_identity,
+        check_identity,
+        read_restart,
+        write_restart,
+    )
+    from fvsolver.solvers.full.core import FullProblem, SolverStopped, prolong, solve_full
 
     solver = case.resolved["solver"]
     tol = solver["tolerance"]
@@ -411,7 +418,7 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
 
 def _well_posedness_diagnostic(case: Case, fields: dict, attrs: dict, log) -> None:
     """Barker-Gray's first-order criterion per cell (``ill_posed``) and its summary."""
-    from .wellposed import ill_posed_flag
+    from fvsolver.model.wellposed import ill_posed_flag
 
     flag = ill_posed_flag(case.rheology.mu1, fields["inertial_number"])
     fields["ill_posed"] = flag
@@ -505,7 +512,7 @@ def run_compare(case: Case, out: Path, log: Log) -> None:
     if sol is None:  # the flat bed: compare the files directly
         full, _ = netcdf.read(out / "solution.nc")
         grid_fields = {k: full[k] for k in ("u", "v", "w", "p")}
-        from .asymptotic import Grid
+        from fvsolver.asymptotic.solution import Grid
 
         grid = Grid(y=full["y"], sigma=full["sigma"], b=full["b"], s=full["s"])
         attrs = case_attributes(case, "compare")
@@ -536,7 +543,7 @@ def _run_flat(case: Case, out: Path, log: Log) -> None:
 
     On a flat, laterally periodic bed every y-derivative vanishes, so continuity and no slip
     give w = 0, the cross-stream balance gives v = 0, and the steady state is the column
-    problem of :mod:`fvsolver.column` for any rheology and Froude number.
+    problem of :mod:`fvsolver.solvers.column` for any rheology and Froude number.
     """
     t0 = time.perf_counter()
     solver = case.resolved["solver"]

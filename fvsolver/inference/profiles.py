@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from fvsolver.errors import InputError
 
 # ---- parameters ---------------------------------------------------------------------------
 #: Keys a profile may set in a ``# key = value`` comment line (they override the command line).

@@ -10,8 +10,8 @@ with sigma from :func:`fvsolver.kernels.stress.stress` at the gradient (u_y, u_z
 The flux int int u dz dy = 1 fixes b_c. This is the first 2-D building block of the full
 solver; the equations as discretised are in docs/numerics.md ("The rectilinear state").
 
-Finite volumes on :class:`fvsolver.grid.TerrainGrid` (xi across the wetted width, sigma
-through the depth, J = L h), in flux form
+Finite volumes on :class:`fvsolver.solvers.rectilinear.grid.TerrainGrid` (xi across the
+wetted width, sigma through the depth, J = L h), in flux form
 
     d_xi(h eps sigma_xy) + d_sigma(L (sigma_xz - eps z_y sigma_xy)) + L h tan(theta) = 0.
 
@@ -30,13 +30,13 @@ import scipy.sparse as sp
 from numba import njit
 from scipy.sparse.linalg import spsolve
 
-from .asymptotic import Asymptotic, solve_asymptotic
-from .channel import Channel
-from .errors import InputError, PhysicsError, SolverError
-from .grid import TerrainGrid
-from .kernels.laws import LINEAR
-from .kernels.stress import XY, XZ, stress
-from .rheology import Rheology
+from fvsolver.asymptotic.solution import Asymptotic, solve_asymptotic
+from fvsolver.errors import InputError, PhysicsError, SolverError
+from fvsolver.kernels.laws import LINEAR
+from fvsolver.kernels.stress import XY, XZ, stress
+from fvsolver.model.channel import Channel
+from fvsolver.model.rheology import Rheology
+from fvsolver.solvers.rectilinear.grid import TerrainGrid
 
 
 @njit(cache=True)

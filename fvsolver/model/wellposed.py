@@ -35,8 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .kernels.stress import I_CAP
-from .rheology import Law, Rheology, make_law
+from fvsolver.kernels.stress import I_CAP
+from fvsolver.model.rheology import Law, Rheology, make_law
 
 #: A reserve mu1/C / tan(theta) - 1 below this at the cap is reported as fragile.
 FRAGILE_RESERVE = 0.02

@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .channel import SHAPE_PARAMETERS, Channel, make_channel
-from .errors import InputError, PhysicsError
-from .rheology import Rheology, SteadyState, make_rheology
-from .scales import Scales, dimensional_scales, nondimensionalise
+from fvsolver.errors import InputError, PhysicsError
+from fvsolver.model.channel import SHAPE_PARAMETERS, Channel, make_channel
+from fvsolver.model.rheology import Rheology, SteadyState, make_rheology
+from fvsolver.model.scales import Scales, dimensional_scales, nondimensionalise
 
 CASE_FILE = "case.toml"
 REQUIRED = object()
@@ -217,9 +217,10 @@ class Case:
         return self.resolved["grid"]["nsigma"]
 
     def admissibility(self):
-        """The laws' admissibility for the full problem (:mod:`fvsolver.wellposed`), cached."""
+        """The laws' admissibility for the full problem (:mod:`fvsolver.model.wellposed`),
+        cached."""
         if self._admissibility is None:
-            from .wellposed import analyse
+            from fvsolver.model.wellposed import analyse
 
             self._admissibility = analyse(self.rheology, self.theta, self.steady.I0)
         return self._admissibility
@@ -413,7 +414,7 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
 
 def _check_resources(resolved: dict) -> None:
     """Refuse a grid whose estimated memory exceeds what this machine has (before solving)."""
-    from .resources import memory_problem
+    from fvsolver.io.resources import memory_problem
 
     ny, nsigma = resolved["grid"]["ny"], resolved["grid"]["nsigma"]
     full = (resolved["solver"]["method"] == "full"

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_write
-from .case import load_case, parse_override
-from .errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
-from .pipeline import Log, output_dir, run_asymptotic, run_full, write_resolved
+from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
+from fvsolver.front.pipeline import Log, output_dir, run_asymptotic, run_full, write_resolved
+from fvsolver.io.atomic import atomic_write
+from fvsolver.io.case import load_case, parse_override
 
 #: exit code of a sweep stopped by Ctrl-C (128 + SIGINT, the shell convention)
 EXIT_INTERRUPTED = 130
@@ -95,7 +95,7 @@ def run_one(case_dir: str, overrides: list[str], out: str) -> dict:
         row.update(epsilon=case.epsilon, froude=case.froude)
         if case.method == "full":
             full = run_full(case, out_path, log)
-            from .netcdf import read
+            from fvsolver.io.netcdf import read
 
             attrs = read(out_path / "solution.nc")[1]
             row.update(full_iterations=int(attrs["iterations"]),
@@ -145,8 +145,8 @@ def run_member(case_dir: str, overrides: list[str], out: str) -> dict:
 
 def comparison(full, asym) -> dict:
     """Scalars comparing a full solution with the asymptotic one (a sweep row's columns)."""
-    from .pipeline import differences
-    from .plotting import streamfunction
+    from fvsolver.front.pipeline import differences
+    from fvsolver.io.figures import streamfunction
 
     grid, fields = full.fields()
     _, scalars = differences(grid, fields, asym)

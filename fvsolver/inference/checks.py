@@ -25,11 +25,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .errors import InputError
-from .profiles import OPTION, Profile
+from fvsolver.errors import InputError
+from fvsolver.inference.profiles import OPTION, Profile
 
 if TYPE_CHECKING:
-    from .inverse import Estimate
+    from fvsolver.inference.inverse import Estimate
 
 #: (refuse above, warn above), metres: a laboratory laser profile spans centimetres to ~1 m
 SPAN_M = (10.0, 2.0)

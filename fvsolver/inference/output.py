@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .atomic import atomic_write
-from .profiles import Profile
+from fvsolver.inference.profiles import Profile
+from fvsolver.io.atomic import atomic_write
 
 if TYPE_CHECKING:
-    from .inverse import Estimate
+    from fvsolver.inference.inverse import Estimate
 
 # ---- writing ------------------------------------------------------------------------------
 def _clean(obj):
@@ -89,10 +89,10 @@ def _savefig(fig, path: Path) -> Path:
 
 def figure_profile(path: Path, profile: Profile, est: Estimate, rec: dict) -> Path:
     """Paper figure 9: (a) profiles with the fits, (b) gradients, (c) r(y) with S/B."""
-    from .plotting import BASE, SURFACE, plt
+    from fvsolver.io.figures import BASE, SURFACE, plt
 
     y, s, b = profile.y, profile.s, profile.b
-    from .inverse import pointwise_gradients  # local: inverse imports this module
+    from fvsolver.inference.inverse import pointwise_gradients  # local: inverse imports this module
 
     g = pointwise_gradients(y, s, b, est)
     S, B, y0, s0, b0 = est.par
@@ -153,7 +153,7 @@ def figure_profile(path: Path, profile: Profile, est: Estimate, rec: dict) -> Pa
 
 def figure_summary(path: Path, records: list[dict]) -> Path:
     """Paper figure 10: mu1 and N2 against I with +/- 1 sigma error bars."""
-    from .plotting import plt
+    from fvsolver.io.figures import plt
 
     def col(key):
         return np.array([np.nan if r.get(key) is None else r[key] for r in records], float)

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 from scipy.optimize import brentq
 
-from .channel import Channel, ScaledChannel
-from .errors import InputError
+from fvsolver.errors import InputError
+from fvsolver.model.channel import Channel, ScaledChannel
 
 
 @dataclass(frozen=True)
