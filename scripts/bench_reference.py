@@ -42,7 +42,7 @@ import json, math, resource, sys, time
 import numpy as np
 from fvsolver.model.channel import Parabola
 from fvsolver.model.rheology import make_rheology
-from fvsolver.solvers.full.core import solve_full
+from fvsolver.solvers.full import solve_full
 ny, n, variant = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 repeats, warm = int(sys.argv[4]), int(sys.argv[5])
 rh = make_rheology({"mu1": {"law": "jop", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0.279},

@@ -14,7 +14,7 @@ import scipy.sparse.linalg as spla
 from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.errors import SolverError
 from fvsolver.io.case import load_case
-from fvsolver.solvers.full.core import FullProblem, initial_state, pseudo_time
+from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time
 
 
 def peak_rss() -> int:

@@ -146,7 +146,7 @@ def test_a_run_that_does_not_converge_exits_3_and_keeps_the_last_good_state(tmp_
     out = d / "output"
     assert not (out / "solution.nc").exists()
     from fvsolver.io.restart import read_restart
-    from fvsolver.solvers.full.core import FullProblem
+    from fvsolver.solvers.full import FullProblem
 
     case = load_case(d)
     prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,

@@ -8,7 +8,7 @@ import scipy.sparse as sp
 from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.model.channel import Parabola
 from fvsolver.model.rheology import make_rheology
-from fvsolver.solvers.full.core import FullProblem, initial_state, smallest_singular_value
+from fvsolver.solvers.full import FullProblem, initial_state, smallest_singular_value
 
 from .conftest import GLASS_BEADS
 
@@ -21,7 +21,7 @@ def test_inverse_iteration_equals_the_dense_svd():
     x = initial_state(prob, solve_asymptotic(Parabola(), rh, theta, 0.09, ic))
     jac = prob.jacobian(x).tocsc()
     rmax = np.asarray(abs(jac).max(axis=1).todense()).ravel()
-    js = (sp.diags(1 / rmax) @ jac @ sp.diags(prob._scales(x))).toarray()
+    js = (sp.diags(1 / rmax) @ jac @ sp.diags(prob.scales(x))).toarray()
     exact = np.linalg.svd(js, compute_uv=False)[-1]
     est = smallest_singular_value(prob, x, iterations=200)
     assert abs(est - exact) < 1e-6 * exact

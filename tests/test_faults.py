@@ -13,12 +13,14 @@ import netCDF4
 import numpy as np
 import pytest
 
+from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.errors import SolverError
 from fvsolver.front.cli import main
 from fvsolver.front.pipeline import Log, Progress
 from fvsolver.io import resources
 from fvsolver.io.case import load_case
-from fvsolver.solvers.full import core as fvfull
+from fvsolver.solvers import full as fvfull
+from fvsolver.solvers.full import stepping
 
 from .test_cli import GOOD, make_case
 
@@ -93,7 +95,7 @@ def test_max_iterations_counts_rejected_steps_too():
     case = load_case(ROOT / "cases" / "parabola-29deg", ["grid.ny=16", "grid.nsigma=4"])
     prob = fvfull.FullProblem(case.channel, case.rheology, case.theta, case.epsilon, 0.0,
                               case.I_char, 4, 16)
-    x0 = fvfull.initial_state(prob, fvfull.solve_asymptotic(
+    x0 = fvfull.initial_state(prob, solve_asymptotic(
         case.channel, case.rheology, case.theta, case.epsilon, case.I_char))
     seen = {"step": 0, "rejected": 0}
 
@@ -113,8 +115,8 @@ def test_max_iterations_counts_rejected_steps_too():
 
 def test_a_stalled_solve_names_the_block_the_step_and_the_stage(tmp_path, monkeypatch,
                                                                  capsys):
-    monkeypatch.setattr(fvfull, "STALL_TRIES", 2)
-    monkeypatch.setattr(fvfull, "STALL_FACTOR", 1e-12)  # nothing falls that fast
+    monkeypatch.setattr(stepping, "STALL_TRIES", 2)
+    monkeypatch.setattr(stepping, "STALL_FACTOR", 1e-12)  # nothing falls that fast
     d = _case(tmp_path, text=FULL.replace("ny = 32", "ny = 16").replace("nsigma = 8",
                                                                          "nsigma = 4"))
     assert main(["run", str(d), "--quiet"]) == 3

@@ -12,7 +12,7 @@ from fvsolver.errors import SolverError
 from fvsolver.model.channel import Parabola, Polynomial
 from fvsolver.model.rheology import make_rheology
 from fvsolver.solvers.column import solve_column
-from fvsolver.solvers.full.core import FullProblem, initial_state, pseudo_time, solve_full
+from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time, solve_full
 from fvsolver.solvers.full.reference import reference_residual
 
 from .conftest import GLASS_BEADS
@@ -68,7 +68,7 @@ def test_coloured_jacobian_equals_dense_finite_differences(rng):
     x = _perturbed(prob, asym, rng)
     r0 = prob.residual(x)
     jac = prob.jacobian(x, r0).toarray()
-    scale = prob._scales(x)
+    scale = prob.scales(x)
     dense = np.empty_like(jac)
     for i in range(prob.size):
         xp = x.copy()
@@ -374,7 +374,7 @@ def test_asymptotic_limit_over_the_paper_range():
 
 
 def test_half_problem_jacobian_equals_dense_finite_differences(rng):
-    from fvsolver.solvers.full.core import HalfProblem
+    from fvsolver.solvers.full import HalfProblem
 
     rh = _rheology()
     ich = rh.characteristic_inertial_number(THETA)

@@ -7,12 +7,9 @@ import pytest
 
 from fvsolver.model.channel import Parabola
 from fvsolver.model.rheology import make_rheology
-from fvsolver.solvers.full.core import (
-    regularisation_ladder,
-    solve_full,
-    static_zones_expected,
-    threshold_margin,
-)
+from fvsolver.model.wellposed import static_zones_expected, threshold_margin
+from fvsolver.solvers.full import solve_full
+from fvsolver.solvers.full.driver import regularisation_ladder
 
 from .conftest import GLASS_BEADS
 

@@ -270,7 +270,7 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
         read_restart,
         write_restart,
     )
-    from fvsolver.solvers.full.core import FullProblem, SolverStopped, prolong, solve_full
+    from fvsolver.solvers.full import FullProblem, SolverStopped, prolong, solve_full
 
     solver = case.resolved["solver"]
     tol = solver["tolerance"]

@@ -101,7 +101,7 @@ class FullModel:
 
     def surface(self, n2: float, area_m2: float | None = None) -> np.ndarray:
         """The full solver's s(y) in metres at the profile's points (s = b where dry)."""
-        from fvsolver.solvers.full.core import solve_full
+        from fvsolver.solvers.full import solve_full
 
         rheo, i_char, sc, nd = self._setup(n2)
         ny, n = self.grid
@@ -211,7 +211,7 @@ def full_forward_profile(theta_deg: float, flux_kg_s: float, radius_m: float, rh
     """Noise-free ``(y, s, b, truth)`` in metres made by the full solver (not the asymptotics)
     for a dimensional parabolic channel b = y^2 / (2 R): synthetic data for the correction."""
     from fvsolver.inference.inverse import parabola_scene
-    from fvsolver.solvers.full.core import solve_full
+    from fvsolver.solvers.full import solve_full
 
     rheo, theta, i_char, channel, sc, nd = parabola_scene(
         theta_deg, flux_kg_s, radius_m, rheology, grain_diameter_m, particle_density_kg_m3,

@@ -17,7 +17,7 @@ import numpy as np
 from fvsolver import __version__
 from fvsolver.errors import InputError
 from fvsolver.io.atomic import atomic_path
-from fvsolver.solvers.full.core import FullProblem
+from fvsolver.solvers.full import FullProblem
 
 #: long_name of every variable of a checkpoint (all dimensionless, units "1")
 LONG_NAMES = {
@@ -93,9 +93,9 @@ def read_restart(path: Path, prob: FullProblem) -> tuple[np.ndarray, dict]:
     x = prob.pack(data["u"], data["v"], data["w"], data["p"], data["s"], yl, yr)
     if not np.all(np.isfinite(x)):
         raise InputError("the checkpoint holds NaN or Inf", file=str(path), key="--resume")
-    from fvsolver.solvers.full.core import _admissible
+    from fvsolver.solvers.full.stepping import admissible
 
-    if not _admissible(prob, x):
+    if not admissible(prob, x):
         raise InputError("the checkpoint is not a usable state (contact lines out of order or "
                          "a column of zero or negative depth)", file=str(path), key="--resume")
     return x, attrs

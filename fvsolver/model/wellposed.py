@@ -206,7 +206,7 @@ def _scan(rheology: Rheology, theta: float, i0: float):
             float(np.min(tail)) if tail.size else float("nan"))
 
 
-def _admissible(rh: Rheology, theta: float) -> bool:
+def admissible(rh: Rheology, theta: float) -> bool:
     try:
         i0 = rh.steady_inertial_number(theta).I0
     except ValueError:
@@ -228,10 +228,10 @@ def _suggest(rheology: Rheology, theta: float) -> tuple[str, ...]:
             return Rheology(**laws)
 
         candidates = np.logspace(-2, 3, 101)
-        ok = [i_s for i_s in candidates if _admissible(with_is(i_s), theta)]
+        ok = [i_s for i_s in candidates if admissible(with_is(i_s), theta)]
         if ok:
             i_s = float(f"{ok[-1]:.2g}")
-            while i_s > candidates[0] and not _admissible(with_is(i_s), theta):
+            while i_s > candidates[0] and not admissible(with_is(i_s), theta):
                 i_s = float(f"{i_s * 0.9:.2g}")
             laws = ", ".join(f"{k} = {{ law = \"saturating\", a = {v.params['a']:g}, "
                              f"b = {v.params['b']:g}, I_s = {i_s:g} }}" for k, v in lin.items())

@@ -1,0 +1,78 @@
+"""Linear solves of the implicit pseudo-time steps."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from fvsolver.solvers.full.problem import FullProblem
+
+
+class Linear:
+    """Linear solves for the implicit steps: a fresh Jacobian and its sparse LU (direct), or
+    GMRES on the exact (finite-difference) Jacobian action, preconditioned by the last LU
+    (Jacobian-free Newton-Krylov, Knoll & Keyes 2004). The LU is rebuilt only when GMRES
+    ends above the relative residual ``accept`` after ``max_krylov`` iterations, or a step
+    is rejected."""
+
+    def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 30,
+                 rtol: float = 1e-4, accept: float = 0.1):
+        self.prob, self.mass = prob, mass
+        self.max_krylov, self.rtol, self.accept = max_krylov, rtol, accept
+        self.jac = self.lu = None
+        self.dtau = None
+        self.fresh = False
+        self.factorisations = self.jacobians = self.krylov_iterations = 0
+
+    def refresh(self, x, r, dtau):
+        self.jac = self.prob.jacobian(x, r)
+        self.jacobians += 1
+        self.fresh = True
+        self._factor(dtau)
+
+    def _factor(self, dtau):
+        a = (sp.diags(self.mass / dtau) - self.jac).tocsc()
+        try:
+            self.lu = spla.splu(a)
+        except RuntimeError:  # exactly singular at this dtau: the step is rejected
+            self.lu = None
+        self.dtau = dtau
+        self.factorisations += 1
+
+    def solve(self, x, r, dtau):
+        """The step dx of (M/dtau - dR/dx) dx = R; None when GMRES does not converge."""
+        if self.fresh:
+            if dtau != self.dtau:
+                self._factor(dtau)
+            return None if self.lu is None else self.lu.solve(r)
+        if self.lu is None:
+            return None
+        prob, mass = self.prob, self.mass
+        xnorm = float(np.linalg.norm(x))
+
+        def matvec(v):
+            nv = float(np.linalg.norm(v))
+            if nv == 0.0:
+                return np.zeros_like(v)
+            h = 1e-7 * (1.0 + xnorm) / nv
+            return mass * v / dtau - (prob.residual(x + h * v) - r) / h
+
+        count = [0]
+
+        def counter(_):
+            count[0] += 1
+
+        op = spla.LinearOperator((prob.size, prob.size), matvec=matvec)
+        pre = spla.LinearOperator((prob.size, prob.size), matvec=self.lu.solve)
+        dx, info = spla.gmres(op, r, M=pre, rtol=self.rtol, atol=0.0,
+                              restart=self.max_krylov, maxiter=1, callback=counter,
+                              callback_type="pr_norm")
+        self.krylov_iterations += count[0]
+        if not np.all(np.isfinite(dx)):
+            return None
+        if info != 0:  # not converged: still a usable inexact Newton step if it got close
+            res = np.linalg.norm(op.matvec(dx) - r) / max(np.linalg.norm(r), 1e-300)
+            if not res <= self.accept:
+                return None
+        return dx
