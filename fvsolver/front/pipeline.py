@@ -273,10 +273,11 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
     from fvsolver.solvers.full import FullProblem, SolverStopped, prolong, solve_full
 
     solver = case.resolved["solver"]
-    tol = solver["tolerance"]
+    settings = case.solver_settings()
+    tol = settings.tol
     prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
-                       case.I_char, case.nsigma, case.ny, solver["regularisation"],
-                       solver["control"], solver.get("area"))
+                       case.I_char, case.nsigma, case.ny, settings.delta, settings.control,
+                       settings.area)
     restart_path = out / "restart.nc"
     identity = case_identity(case)
     history = case_attributes(case)["history"]
@@ -363,10 +364,7 @@ def run_full(case: Case, out: Path, log: Log, resume: bool = False):
     try:
         sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
                          ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
-                         delta=solver["regularisation"], tol=tol,
-                         max_iter=solver["max_iterations"], control=solver["control"],
-                         area=solver.get("area"), x0=x0, monitor=progress,
-                         on_good_state=checkpoint)
+                         settings=settings, x0=x0, monitor=progress, on_good_state=checkpoint)
     except Interrupted as exc:
         import signal
 
@@ -546,11 +544,10 @@ def _run_flat(case: Case, out: Path, log: Log) -> None:
     problem of :mod:`fvsolver.solvers.column` for any rheology and Froude number.
     """
     t0 = time.perf_counter()
-    solver = case.resolved["solver"]
+    settings = case.solver_settings()
     n = case.nsigma
-    col = solve_column(case.rheology, case.theta, case.I_char, n,
-                       delta=solver["regularisation"], tol=solver["tolerance"],
-                       max_iter=solver["max_iterations"])
+    col = solve_column(case.rheology, case.theta, case.I_char, n, delta=settings.delta,
+                       tol=settings.tol, max_iter=settings.max_iter)
     wall = time.perf_counter() - t0
     ny = case.ny
     sigma = col.z.copy()
@@ -561,7 +558,7 @@ def _run_flat(case: Case, out: Path, log: Log) -> None:
     g = np.append(col.u[0] / (0.5 / n), np.diff(col.u) * n)  # face gradients below each cell
     # I where the solver evaluates it (faces below each cell), averaged to the centres; the
     # surface face has p = 0, so the top cell takes the face below it
-    i_faces = case.I_char * np.sqrt(g**2 + 4 * solver["regularisation"] ** 2) / np.sqrt(
+    i_faces = case.I_char * np.sqrt(g**2 + 4 * settings.delta ** 2) / np.sqrt(
         col.p_faces)
     inertial = np.append(0.5 * (i_faces[:-1] + i_faces[1:]), i_faces[-1])
     column = lambda a: np.repeat(a[:, None], ny, axis=1)  # noqa: E731

@@ -216,6 +216,16 @@ class Case:
     def nsigma(self) -> int:
         return self.resolved["grid"]["nsigma"]
 
+    def solver_settings(self):
+        """The full solver's settings (:class:`fvsolver.solvers.full.SolverSettings`) of the
+        case's ``[solver]`` table."""
+        from fvsolver.solvers.full.settings import SolverSettings
+
+        s = self.resolved["solver"]
+        return SolverSettings(tol=s["tolerance"], max_iter=s["max_iterations"],
+                              delta=s["regularisation"], control=s["control"],
+                              area=s.get("area"))
+
     def admissibility(self):
         """The laws' admissibility for the full problem (:mod:`fvsolver.model.wellposed`),
         cached."""

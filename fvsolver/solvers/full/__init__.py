@@ -21,8 +21,10 @@ from fvsolver.solvers.full.diagnostics import smallest_singular_value
 from fvsolver.solvers.full.driver import solve_full
 from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.problem import FullProblem
+from fvsolver.solvers.full.settings import SolverSettings
 from fvsolver.solvers.full.starts import initial_state, prolong
 from fvsolver.solvers.full.stepping import FullSolution, Monitor, SolverStopped, pseudo_time
 
-__all__ = ["FullProblem", "FullSolution", "HalfProblem", "Monitor", "SolverStopped", "Stage",
-           "initial_state", "prolong", "pseudo_time", "smallest_singular_value", "solve_full"]
+__all__ = ["FullProblem", "FullSolution", "HalfProblem", "Monitor", "SolverSettings",
+           "SolverStopped", "Stage", "initial_state", "prolong", "pseudo_time",
+           "smallest_singular_value", "solve_full"]

@@ -13,6 +13,7 @@ from fvsolver.model.rheology import Rheology
 from fvsolver.model.wellposed import static_zones_expected, threshold_margin
 from fvsolver.solvers.full.continuation import Stage, solve_continued, solve_level
 from fvsolver.solvers.full.problem import FullProblem
+from fvsolver.solvers.full.settings import SolverSettings
 from fvsolver.solvers.full.starts import grid_sequence, initial_state, next_dtau, prolong
 from fvsolver.solvers.full.stepping import FullSolution, Monitor, SolverStopped, admissible
 
@@ -33,11 +34,9 @@ def regularisation_ladder(delta: float) -> list[float]:
 
 def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: float,
                froude: float = 0.0, ny: int = 32, nsigma: int = 16, I_char: float | None = None,
-               delta: float = 1e-6, tol: float = 1e-8, max_iter: int = 100,
-               control: str = "flux", area: float | None = None, x0: np.ndarray | None = None,
-               dtau0: float = 1.0, callback=None, on_good_state=None, sequence: bool = True,
-               krylov: bool = True, symmetry: bool | None = None,
-               monitor: Monitor | None = None, ladder: bool | None = None) -> FullSolution:
+               settings: SolverSettings | None = None, *, x0: np.ndarray | None = None,
+               callback=None, on_good_state=None, monitor: Monitor | None = None,
+               **options) -> FullSolution:
     """Steady full solution; :func:`_solve_full_at` at ``delta``, or by the regularisation
     ladder.
 
@@ -54,34 +53,38 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     raises SolverError whose solution is the steady state of the last rung reached. A given
     ``x0`` that leads nowhere is followed by a fresh start (``counts["fresh_start_after"]``
     says why).
+
+    ``settings`` (a :class:`SolverSettings`; default, the defaults) says how; ``options`` are
+    changes to it by name (``tol=1e-10``, ``sequence=False``). ``callback(StepReport)`` hears
+    every step of the final solve, ``on_good_state(x, it)`` every accepted state (checkpoints),
+    ``monitor`` (a Monitor) every stage and step, and may stop the run.
     """
-    args = dict(froude=froude, ny=ny, nsigma=nsigma, I_char=I_char, tol=tol,
-                max_iter=max_iter, control=control, area=area, dtau0=dtau0, callback=callback,
-                on_good_state=on_good_state, sequence=sequence, krylov=krylov,
-                symmetry=symmetry, monitor=monitor)
+    settings = (settings or SolverSettings()).replace(**options)
+    delta, ladder = settings.delta, settings.ladder
+    args = dict(froude=froude, ny=ny, nsigma=nsigma, I_char=I_char, callback=callback,
+                on_good_state=on_good_state, monitor=monitor)
     rungs = regularisation_ladder(delta)
     use = ladder if ladder is not None else static_zones_expected(rheology, theta)
     if x0 is not None and not use:
         # a given start (a checkpoint, perhaps of a very different scene): if it leads
         # nowhere, start afresh from the asymptotic solution (with the grid sequence)
         try:
-            return _solve_full_at(channel, rheology, theta, epsilon, delta=delta, x0=x0,
-                                  **args)
+            return _solve_full_at(channel, rheology, theta, epsilon, settings, x0=x0, **args)
         except SolverStopped:
             raise
         except SolverError as exc:
             try:
-                sol = solve_full(channel, rheology, theta, epsilon, delta=delta, x0=None,
-                                 ladder=ladder, **args)
+                sol = solve_full(channel, rheology, theta, epsilon, settings=settings,
+                                 x0=None, **args)
             except SolverError:
                 raise exc from None
             sol.counts["fresh_start_after"] = str(exc)
             return sol
     if len(rungs) == 1 or ladder is False:
-        return _solve_full_at(channel, rheology, theta, epsilon, delta=delta, x0=x0, **args)
+        return _solve_full_at(channel, rheology, theta, epsilon, settings, x0=x0, **args)
     if not use:
         try:
-            return _solve_full_at(channel, rheology, theta, epsilon, delta=delta, x0=x0, **args)
+            return _solve_full_at(channel, rheology, theta, epsilon, settings, x0=x0, **args)
         except SolverStopped:
             raise
         except SolverError as exc:
@@ -96,12 +99,13 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     for k, d in enumerate(rungs):
         rung = None if d == delta else d
         try:
-            sol = _solve_full_at(channel, rheology, theta, epsilon, delta=d, x0=x,
-                                 rung=rung, **{**args, "sequence": sequence and x is None,
+            rung_settings = settings.replace(delta=d, sequence=settings.sequence and x is None,
+                                             continuation=x is None)
+            sol = _solve_full_at(channel, rheology, theta, epsilon, rung_settings, x0=x,
+                                 rung=rung, **{**args,
                                                "callback": callback if rung is None else None,
                                                "on_good_state": (on_good_state if rung is None
-                                                                 else None),
-                                               "continuation": x is None})
+                                                                 else None)})
         except SolverStopped:
             raise
         except SolverError as exc:
@@ -131,13 +135,10 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
 
 
 def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: float,
-                   froude: float = 0.0, ny: int = 32, nsigma: int = 16,
-                   I_char: float | None = None, delta: float = 1e-6, tol: float = 1e-8,
-                   max_iter: int = 100, control: str = "flux", area: float | None = None,
-                   x0: np.ndarray | None = None, dtau0: float = 1.0, callback=None,
-                   on_good_state=None, sequence: bool = True, krylov: bool = True,
-                   symmetry: bool | None = None, monitor: Monitor | None = None,
-                   rung: float | None = None, continuation: bool = True) -> FullSolution:
+                   settings: SolverSettings, froude: float = 0.0, ny: int = 32,
+                   nsigma: int = 16, I_char: float | None = None,
+                   x0: np.ndarray | None = None, callback=None, on_good_state=None,
+                   monitor: Monitor | None = None, rung: float | None = None) -> FullSolution:
     """Steady full solution, started from the asymptotic one (or from ``x0``).
 
     With ``sequence`` (and no ``x0``), coarser grids (halving ny and nsigma, down to 16 x 4)
@@ -148,6 +149,10 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
     best state it reached starts the next grid.
     """
     t0 = time.perf_counter()
+    s = settings
+    delta, control, area, dtau0, continuation = (s.delta, s.control, s.area, s.dtau0,
+                                                 s.continuation)
+    symmetry, sequence = s.symmetry, s.sequence
     if not channel.bounded:
         raise InputError("the two-dimensional full solver needs a bounded channel (contact "
                          "lines); the flat bed is solved by the column solver",
@@ -176,7 +181,7 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
     levels = grid_sequence(ny, nsigma) if (sequence and x0 is None) else [(ny, nsigma)]
     coarse_steps = []
     coarse_failed = []
-    kw = dict(tol=tol, max_iter=max_iter, krylov=krylov, monitor=monitor)
+    kw = dict(tol=s.tol, max_iter=s.max_iter, krylov=s.krylov, monitor=monitor)
     continued = []
     target = (epsilon, froude, area if control == "area" else None)
 
