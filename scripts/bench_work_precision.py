@@ -1,0 +1,225 @@
+"""Work against precision of the full solver: error against wall time for every method.
+
+    python scripts/bench_work_precision.py                  # all scenes, 16x4 ... 256x64
+    python scripts/bench_work_precision.py --grids 16x4,32x8,64x16 --scenes reference
+    python scripts/bench_work_precision.py --finest 512x128 # adds the finest grid (slow)
+    python scripts/bench_work_precision.py --report         # table + figure from the csv
+
+Scenes (well-posed, from the shipped cases): ``reference`` (cases/parabola-29deg), ``asymmetric``
+(cases/asymmetric-polynomial, I-dependent laws, no symmetry), ``inertial`` (the reference at
+Fr = 1). Variants are changes of :class:`fvsolver.solvers.full.SolverSettings`; one that this
+version does not know is recorded as unavailable. Each run is a fresh process (numba cache warm,
+one warm-up solve on 16x4 first): the solver's wall time (median of ``--repeats``), the
+whole-process peak memory (ru_maxrss), the pseudo-time steps on the final grid, and the
+quantities of interest: the wetted width, the depth at the centre of the section, the fitted
+s_y/b_y. Errors are against the finest grid's value of the default variant and against the
+Richardson extrapolation of the two finest (order 2, the scheme's; the observed order is in the
+table). Results: docs/work-precision.csv (resumable), docs/work-precision.png and a section of
+docs/performance.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CSV = ROOT / "docs" / "work-precision.csv"
+PNG = ROOT / "docs" / "work-precision.png"
+SCENES = {"reference": ("parabola-29deg", []),
+          "asymmetric": ("asymmetric-polynomial", []),
+          "inertial": ("parabola-29deg", ["flow.froude=1.0"])}
+VARIANTS = {"coupled": {},
+            "newton-lu": {"sequence": False, "krylov": False, "dtau0": 1e3},
+            "coupled-pardiso": {"linear": "pardiso"},
+            "coupled-mg-krylov": {"linear": "multigrid"},
+            "projection": {"method": "projection"}}
+GRIDS = ["16x4", "32x8", "64x16", "128x32", "256x64"]
+FIELDS = ["scene", "variant", "grid", "N", "status", "wall_s", "wall_min_s", "steps",
+          "peak_mb", "width", "depth", "r_fit", "residual", "error"]
+
+WORKER = r"""
+import json, math, resource, sys, time
+import numpy as np
+from fvsolver.io.case import load_case
+from fvsolver.solvers.full import SolverSettings, solve_full
+case_dir, grid, changes, overrides, repeats = sys.argv[1:6]
+ny, n = (int(v) for v in grid.split("x"))
+changes, overrides, repeats = json.loads(changes), json.loads(overrides), int(repeats)
+case = load_case(case_dir, overrides + [f"grid.ny={ny}", f"grid.nsigma={n}"])
+try:
+    settings = case.solver_settings().replace(**changes)
+except TypeError as exc:
+    print(json.dumps({"status": "unavailable", "error": str(exc)[:200]})); sys.exit(0)
+args = (case.channel, case.rheology, case.theta, case.epsilon, case.froude)
+warm = load_case(case_dir, overrides + ["grid.ny=16", "grid.nsigma=4"])
+try:
+    solve_full(*args, ny=16, nsigma=4, I_char=case.I_char, settings=settings)
+except Exception as exc:  # a variant that cannot run at all
+    print(json.dumps({"status": "failed", "error": str(exc)[:200]})); sys.exit(0)
+times = []
+for _ in range(repeats):
+    t0 = time.perf_counter()
+    sol = solve_full(*args, ny=ny, nsigma=n, I_char=case.I_char, settings=settings)
+    times.append(time.perf_counter() - t0)
+st = sol.state
+y = sol.problem.centres(st["yl"], st["yr"])
+b = np.asarray(case.channel.b(y), dtype=float)
+h = st["s"] - b
+yb = case.channel.y_bottom
+depth = float(np.interp(yb, y, h))
+print(json.dumps({"status": "ok", "wall_s": float(np.median(times)), "wall_min_s": min(times),
+                  "steps": sol.iterations, "residual": sol.residual,
+                  "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "width": float(st["yr"] - st["yl"]), "depth": depth,
+                  "r_fit": float(np.polyfit(b, st["s"], 1)[0])}))
+"""
+
+
+def run_one(scene: str, variant: str, grid: str, repeats: int, timeout: float) -> dict:
+    case, overrides = SCENES[scene]
+    ny, n = (int(v) for v in grid.split("x"))
+    row = {"scene": scene, "variant": variant, "grid": grid, "N": ny * n * 4 + ny}
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    cmd = [sys.executable, "-c", WORKER, str(ROOT / "cases" / case), grid,
+           json.dumps(VARIANTS[variant]), json.dumps(overrides), str(repeats)]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env,
+                              cwd=ROOT)
+        lines = proc.stdout.strip().splitlines()
+        if proc.returncode == 0 and lines:
+            row.update(json.loads(lines[-1]))
+        else:
+            err = (proc.stderr.strip().splitlines() or ["?"])[-1]
+            row.update(status=f"exit {proc.returncode}", error=err[:200])
+    except subprocess.TimeoutExpired:
+        row.update(status="timeout", error=f"no outcome in {timeout:g} s")
+    return row
+
+
+def load() -> list[dict]:
+    if not CSV.exists():
+        return []
+    with CSV.open() as f:
+        return list(csv.DictReader(f))
+
+
+def save(rows: list[dict]) -> None:
+    tmp = CSV.with_suffix(".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    tmp.replace(CSV)
+
+
+def _num(v):
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def errors(rows: list[dict]) -> dict:
+    """Per scene: the reference values (finest grid of 'coupled') and the Richardson
+    extrapolation of the two finest, for each quantity of interest."""
+    out = {}
+    for scene in SCENES:
+        base = sorted((r for r in rows if r["scene"] == scene and r["variant"] == "coupled"
+                       and r["status"] == "ok"), key=lambda r: _num(r["N"]))
+        if len(base) < 2:
+            continue
+        fine, coarse = base[-1], base[-2]
+        ref = {}
+        for q in ("width", "depth", "r_fit"):
+            f, c = _num(fine[q]), _num(coarse[q])
+            ref[q] = {"finest": f, "richardson": f + (f - c) / 3.0}
+        out[scene] = ref
+    return out
+
+
+def report(rows: list[dict], machine: str) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ref = errors(rows)
+    scenes = [s for s in SCENES if s in ref]
+    fig, axes = plt.subplots(1, max(len(scenes), 1), figsize=(4.2 * max(len(scenes), 1), 3.8),
+                             squeeze=False)
+    lines = ["| scene | variant | grid | status | wall [s] | steps | peak [MB] | width | "
+             "error (Richardson) | error (finest) |", "|" + "---|" * 10]
+    for ax, scene in zip(axes[0], scenes, strict=False):
+        for variant in VARIANTS:
+            pts = sorted((r for r in rows if r["scene"] == scene and r["variant"] == variant),
+                         key=lambda r: _num(r["N"]))
+            xs, ys = [], []
+            for r in pts:
+                e_r = abs(_num(r.get("width")) - ref[scene]["width"]["richardson"])
+                e_f = abs(_num(r.get("width")) - ref[scene]["width"]["finest"])
+                lines.append(f"| {scene} | {variant} | {r['grid']} | {r['status']} | "
+                             f"{_num(r.get('wall_s')):.3g} | {r.get('steps', '')} | "
+                             f"{_num(r.get('peak_mb')):.0f} | {_num(r.get('width')):.6f} | "
+                             f"{e_r:.2e} | {e_f:.2e} |")
+                if r["status"] == "ok" and e_r > 0:
+                    xs.append(_num(r["wall_s"]))
+                    ys.append(e_r)
+            if xs:
+                ax.loglog(xs, ys, "o-", label=variant)
+        ax.set_title(scene)
+        ax.set_xlabel("solver wall time [s]")
+        ax.set_ylabel("|width - Richardson extrapolation|")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"work-precision, {machine}", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(PNG, dpi=120)
+    plt.close(fig)
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--grids", default=",".join(GRIDS))
+    ap.add_argument("--finest", default="", help="an extra finest grid, e.g. 512x128")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--timeout", type=float, default=900.0)
+    ap.add_argument("--redo", action="store_true", help="rerun rows already in the csv")
+    ap.add_argument("--report", action="store_true", help="only the table and the figure")
+    args = ap.parse_args()
+    machine = (f"{platform.machine()}, {os.cpu_count()} cores, Python "
+               f"{platform.python_version()}, {datetime.now(UTC):%Y-%m-%d %H:%M} UTC")
+    rows = load()
+    if not args.report:
+        grids = args.grids.split(",") + ([args.finest] if args.finest else [])
+        for scene in args.scenes.split(","):
+            for variant in args.variants.split(","):
+                for grid in grids:
+                    done = [r for r in rows if (r["scene"], r["variant"], r["grid"]) ==
+                            (scene, variant, grid)]
+                    if done and not args.redo:
+                        continue
+                    rows = [r for r in rows if r not in done]
+                    row = run_one(scene, variant, grid, args.repeats, args.timeout)
+                    print(json.dumps(row), flush=True)
+                    rows.append({k: row.get(k, "") for k in FIELDS})
+                    save(rows)
+                    if row["status"] == "unavailable":
+                        break  # the other grids of this variant are unavailable too
+    print(report(rows, machine))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
