@@ -1,10 +1,10 @@
 """Where the asymptotic theory holds: the validity map over (eps, x, N2) (issue #10).
 
 Full solver against the section-4 solution on b = 4 y^2, theta = 29 deg, N1 = 0.1, constant
-N2, for mu1 laws tuned to a slope x = I mu1'/mu1 at I0 (fvsolver.validity.law_for): Jop
+N2, for mu1 laws tuned to a slope x = I mu1'/mu1 at I0 (fvsolver.front.validity.law_for): Jop
 (x = 0.07: glass beads; 0.2), Barker-Gray with mu_inf (0.4), linear (0.2, 0.4, 0.7; the
 linear and Jop/Barker-Gray laws at equal x test whether x is what matters). Measures: the
-sweep's comparison (fvsolver.sweep.comparison, as in scripts/eps_sweep.py). Also: a grid
+sweep's comparison (fvsolver.front.sweep.comparison, as in scripts/eps_sweep.py). Also: a grid
 check (32x8, 64x16, 128x32) on three laws, a bisection of the eps where the vortices flip,
 and the figure-7 scenes (theta = 23, 26, 29 deg, a lab-like law).
 
@@ -35,8 +35,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fvsolver.atomic import atomic_write  # noqa: E402
-from fvsolver.validity import (  # noqa: E402
+from fvsolver.front.validity import (  # noqa: E402
     crossing,
     errors,
     fit_inverse_x,
@@ -48,6 +47,7 @@ from fvsolver.validity import (  # noqa: E402
     strength,
     toml_table,
 )
+from fvsolver.io.atomic import atomic_write  # noqa: E402
 
 DOCS = ROOT / "docs"
 CSV = DOCS / "validity-map.csv"
@@ -204,7 +204,7 @@ def run(args) -> None:
 def fig7() -> list[dict]:
     """Pointwise s_y of the full solution (centred differences of s over the column
     centres) and of section 4 (r b_y at the same y) for the three slopes."""
-    from fvsolver.validity import BASE_CASE, measure
+    from fvsolver.front.validity import BASE_CASE, measure
 
     out = []
     for theta in FIG7_THETAS:
@@ -414,7 +414,7 @@ def report(args) -> None:
               "", "log2 of (Q(4e) - Q(2e)) / (Q(2e) - Q(e)) for the full solver's fitted "
               "s_y/b_y and width at 128x32 (e = 0.005: eps 0.005, 0.01, 0.02; e = 0.01: "
               "0.01, 0.02, 0.04). The scaled problem depends on eps^2 only "
-              "(fvsolver/validity.py), so this tends to 2; an O(eps) term would give 1.", "",
+              "(fvsolver/front/validity.py), so this tends to 2; an O(eps) term would give 1.", "",
               "| law | x | N2 | s_y/b_y, e = 0.005 | e = 0.01 | width, e = 0.005 | e = 0.01 |",
               "|---|---|---|---|---|---|---|"]
     for n2 in N2S:
@@ -439,7 +439,7 @@ def report(args) -> None:
               f"times that grid's discretisation floor and {FIT_MAX_ERROR:g}. Power law "
               "e = c eps^p x^q: standard errors from the residual variance, and the 16-84 % "
               "range of 2000 bootstrap resamples of the points; the derived form "
-              "e = eps^2 (a + b/x) (fvsolver/validity.py) with standard errors. Two ranges: "
+              "e = eps^2 (a + b/x) (fvsolver/front/validity.py) with standard errors. Two ranges: "
               f"eps <= {ASYMPTOTIC_MAX_EPS:g} (where the leading term should dominate: p -> 2) "
               f"and every eps with e < {FIT_MAX_ERROR:g} (a practical formula).", "",
               "| quantity | eps range | N2 | points | c | p (se) [bootstrap] | "
@@ -637,7 +637,7 @@ def figures(plt, rows, fits, fls, flips, stamp):
             ttl = LABELS[name]
             if f is not None:
                 pf = f[0]
-                ttl += (f"; dotted: fit c eps^p x^q, p = {pf.p:.2f} +- {pf.se_p:.2f}, "
+                ttl += (f"\ndotted: fit c eps^p x^q, p = {pf.p:.2f} +- {pf.se_p:.2f}, "
                         f"q = {pf.q:.2f} +- {pf.se_q:.2f}")
             ax.set_title(ttl, fontsize=8)
             ax.axhline(FIT_MAX_ERROR, color="0.6", lw=0.5)
@@ -647,7 +647,7 @@ def figures(plt, rows, fits, fls, flips, stamp):
         axes.flat[0].legend(fontsize=7)
         fig.suptitle(f"error of the asymptotic solution against eps, N2 = {n2:g} (b = 4y^2, "
                      f"theta = 29 deg, N1 = 0.1; 128x32 for eps <= {FINE_MAX_EPS:g}, 64x16 "
-                     f"above; filled: used in the fit, open: below 3x the discretisation "
+                     f"above)\nfilled: used in the fit, open: below 3x the discretisation "
                      f"error or above {FIT_MAX_ERROR:g}); {MACHINE}, {stamp}", fontsize=9)
         fig.savefig(DOCS / f"validity-errors-N2{n2:g}.png", dpi=110)
         plt.close(fig)

@@ -15,8 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from fvsolver.rheology import make_law
-from fvsolver.validity import (
+from fvsolver.front.validity import (
     crossing,
     fit_inverse_x,
     fit_power,
@@ -26,6 +25,7 @@ from fvsolver.validity import (
     slope_x,
     strength,
 )
+from fvsolver.model.rheology import make_law
 
 EPS = (0.005, 0.01, 0.02)
 #: the steepest law of the map: the eps^4 term is smallest there (its coefficient ~ 1/x)

@@ -34,11 +34,11 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from .case import load_case
-from .rheology import make_rheology
+from fvsolver.io.case import load_case
+from fvsolver.model.rheology import make_rheology
 
 #: the scene every map point is a variant of (b = 4 y^2, theta = 29 deg)
-BASE_CASE = Path(__file__).resolve().parents[1] / "cases" / "parabola-29deg"
+BASE_CASE = Path(__file__).resolve().parents[2] / "cases" / "parabola-29deg"
 #: N1 of every map point (the reference scene's)
 N1 = 0.1
 #: the Jop and Barker-Gray parameters kept fixed (glass beads); mu_2 or mu_inf is tuned
@@ -115,10 +115,10 @@ class Measured:
 
 def measure(overrides: list[str], case_dir: Path | str = BASE_CASE) -> Measured:
     """Solve BASE_CASE with ``overrides`` by the full solver (laws refused by
-    :mod:`fvsolver.wellposed` raise PhysicsError) and compare with section 4 by
-    :func:`fvsolver.sweep.comparison` (the measures of ``scripts/eps_sweep.py``)."""
-    from .full import solve_full
-    from .sweep import comparison
+    :mod:`fvsolver.model.wellposed` raise PhysicsError) and compare with section 4 by
+    :func:`fvsolver.front.sweep.comparison` (the measures of ``scripts/eps_sweep.py``)."""
+    from fvsolver.front.sweep import comparison
+    from fvsolver.solvers.full import solve_full
 
     case = load_case(case_dir, overrides)
     case.require_admissible()
