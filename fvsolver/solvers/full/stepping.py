@@ -99,15 +99,17 @@ LINE_SEARCH = (0.5, 0.25, 0.125)
 def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 100,
                 dtau0: float = 1.0, dtau_max: float = 1e12, callback=None,
                 on_good_state=None, krylov: bool = True, monitor: Monitor | None = None,
-                stage: str = "") -> FullSolution:
+                stage: str = "", linear=None) -> FullSolution:
     """Implicit pseudo-time steps with SER growth of dtau until max|R| <= tol.
 
     ``callback(StepReport)`` is called after every step; ``on_good_state(x, it)`` with every
     accepted state (for checkpoints). ``krylov = False`` makes every step a direct solve with
-    a fresh Jacobian. At most ``max_iter`` tries (accepted and rejected steps together), so
-    the work is bounded; ``STALL_TRIES`` tries without a decrease of the RMS residual by
-    ``1 - STALL_FACTOR`` end the solve as stalled. Raises SolverError naming the worst
-    residual block, the step and ``stage``.
+    a fresh Jacobian; ``linear(prob, mass)`` makes the linear solver (default
+    :class:`~fvsolver.solvers.full.linear.Linear`; same interface:
+    :class:`~fvsolver.solvers.full.projection.MultigridLinear`). At most ``max_iter``
+    tries (accepted and rejected steps together), so the work is bounded; ``STALL_TRIES``
+    tries without a decrease of the RMS residual by ``1 - STALL_FACTOR`` end the solve as
+    stalled. Raises SolverError naming the worst residual block, the step and ``stage``.
     """
     t0 = time.perf_counter()
     mon = monitor if monitor is not None else Monitor()
@@ -128,7 +130,7 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
     merit = float(np.sqrt(np.mean(r**2)))
     mark, mark_try = merit, 0  # stall window: the RMS residual must fall within it
     first_dtau = None
-    lin = Linear(prob, mass)
+    lin = (linear or Linear)(prob, mass)
 
     def fail(msg, cls=SolverError):
         worst = worst_residual(prob, x)

@@ -1,0 +1,97 @@
+"""Time, steps, Krylov iterations and peak memory of the coupled (LU) and the projection
+(column-multigrid Newton-Krylov) linear solvers against the grid size.
+
+    PYTHONPATH=. python scripts/bench_projection.py [--grids 32x8,64x16,128x32,256x64]
+                                                    [--case cases/parabola-29deg]
+
+Each (method, grid) runs in its own process (peak resident memory from getrusage), on the
+same discrete problem from the same start (the asymptotic solution sampled on that grid, no
+grid sequence), to max |R| <= 1e-8; the two states are compared. Prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def one(case_dir, ny, n, method, out):
+    from fvsolver.asymptotic.solution import solve_asymptotic
+    from fvsolver.io.case import load_case
+    from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time
+    from fvsolver.solvers.full.projection import solve_projection
+
+    case = load_case(case_dir)
+    asym = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
+    prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
+                       case.I_char, n, ny)
+    x0 = initial_state(prob, asym)
+    prob.residual(x0)  # compiled kernels loaded before the clock starts
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t0 = time.perf_counter()
+    if method == "coupled":
+        sol = pseudo_time(prob, x0, tol=1e-8, max_iter=100)
+        inner = sol.counts["krylov_iterations"]
+        builds = sol.counts["factorisations"]
+    else:
+        sol, rep = solve_projection(prob, x0, tol=1e-8, max_iter=100)
+        inner, builds = rep.inner_iterations, rep.preconditioners
+    wall = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    np.save(out, sol.x)
+    print(json.dumps({"wall_s": wall, "steps": sol.iterations, "inner": inner,
+                      "builds": builds, "peak_rss_mb": rss / 1024,
+                      "rss_before_mb": rss0 / 1024, "size": int(prob.size)}))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--grids", default="32x8,64x16,128x32,256x64")
+    ap.add_argument("--case", default="cases/parabola-29deg")
+    ap.add_argument("--one", nargs=5, help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.one:
+        case_dir, ny, n, method, out = a.one
+        one(case_dir, int(ny), int(n), method, out)
+        return
+    import tempfile
+    from pathlib import Path
+
+    print("| grid | unknowns | method | wall s | steps | Krylov its | its/step | builds | "
+          "peak RSS MB | max rel. difference |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    with tempfile.TemporaryDirectory() as tmp:
+        for g in a.grids.split(","):
+            ny, n = (int(v) for v in g.split("x"))
+            res, xs = {}, {}
+            for method in ("coupled", "projection"):
+                out = str(Path(tmp) / f"{method}-{g}.npy")
+                p = subprocess.run([sys.executable, __file__, "--one", a.case, str(ny), str(n),
+                                    method, out], capture_output=True, text=True)
+                if p.returncode:
+                    res[method] = None
+                    print(f"| {g} | | {method} | failed: {p.stderr.strip().splitlines()[-1]} |")
+                    continue
+                res[method] = json.loads(p.stdout.strip().splitlines()[-1])
+                xs[method] = np.load(out)
+            diff = ""
+            if len(xs) == 2:
+                d = np.max(np.abs(xs["projection"] - xs["coupled"]))
+                diff = f"{d / np.max(np.abs(xs['coupled'])):.1e}"
+            for method, r in res.items():
+                if r is None:
+                    continue
+                print(f"| {g} | {r['size']} | {method} | {r['wall_s']:.2f} | {r['steps']} | "
+                      f"{r['inner']} | {r['inner'] / max(r['steps'], 1):.1f} | {r['builds']} | "
+                      f"{r['peak_rss_mb']:.0f} | {diff if method == 'projection' else ''} |",
+                      flush=True)
+
+
+if __name__ == "__main__":
+    main()
