@@ -88,7 +88,8 @@ CONTINUATION_EPS = 0.02
 
 
 def solve_continued(make, target: tuple, x0, half, easy_start, record, stage=None,
-                     start=None, continuation: bool = True, **kw) -> FullSolution:
+                     start=None, continuation: bool = True, arclength: bool = False,
+                     **kw) -> FullSolution:
     """Solve make(eps, Fr, area) at ``target`` from x0 (area None: flux control); if that
     fails, by natural continuation from (min(eps, CONTINUATION_EPS), 0, flux control),
     started from the asymptotic solution there, along a straight path to the target (the
@@ -175,6 +176,17 @@ def solve_continued(make, target: tuple, x0, half, easy_start, record, stage=Non
                     p0 = p0.full if isinstance(p0, HalfProblem) else p0
                     ratio, diag = path_diagnosis(p0, start_state[1], p1, x)
                     diag += rim_diagnosis(p1, x)
+                    if arclength and (stage is None or stage.final_grid):
+                        from fvsolver.solvers.full.arclength import path_fallback
+
+                        xa, text = path_fallback(make, at, lam, x, half, base.get("tol", 1e-8))
+                        if xa is not None:
+                            sol = solve_level(make(*at(1.0)), xa, half,
+                                              stage=label(*at(1.0), False), **base, **final)
+                            sol.counts["arclength"] = text
+                            record.append(at(1.0)[:2])
+                            return sol
+                        diag += text
                     last.counts["sigma_min_ratio"] = ratio
                     raise SolverError(
                         f"{first}; continuation from (eps, Fr) = ({eps0:.4g}, {fr0:.4g}) reached "

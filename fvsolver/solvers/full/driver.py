@@ -182,6 +182,7 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
     coarse_steps = []
     coarse_failed = []
     kw = dict(tol=s.tol, max_iter=s.max_iter, krylov=s.krylov, monitor=monitor)
+    arc = dict(arclength=s.arclength)
     continued = []
     target = (epsilon, froude, area if control == "area" else None)
 
@@ -242,7 +243,7 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
                                stage=stage(len(levels) - 1, ny, nsigma),
                                on_good_state=on_good_state, dtau0=dtau0, callback=callback,
                                start=None if best_point is None else (x0, best_point),
-                               continuation=continuation, **kw)
+                               continuation=continuation, **arc, **kw)
     except SolverError as exc:
         if coarse_failed and not isinstance(exc, SolverStopped):
             nyy, nn, _ = coarse_failed[0]

@@ -20,7 +20,9 @@ class SolverSettings:
     Jacobians; ``symmetry``: solve the left half of a symmetric problem (None: whenever the
     channel is symmetric and ny even); ``ladder``: the regularisation ladder (None: when static
     zones are expected); ``continuation``: natural continuation from an easy point when a
-    direct solve fails.
+    direct solve fails; ``arclength``: a natural continuation that stalls on the final grid
+    goes on by pseudo-arclength continuation (round turning points, or a statement of where the
+    branch folds).
     """
 
     tol: float = 1e-8
@@ -34,6 +36,7 @@ class SolverSettings:
     symmetry: bool | None = None
     ladder: bool | None = None
     continuation: bool = True
+    arclength: bool = True
 
     def __post_init__(self):
         if self.control not in ("flux", "area"):

@@ -1,0 +1,340 @@
+"""The Froude fold of the reference scene by pseudo-arclength continuation
+(fvsolver/solvers/full/arclength.py).
+
+    python scripts/fold_study.py branch --grids 64x16,128x32 [--stability-every 1]
+    python scripts/fold_study.py laws [--grid 64x16]
+    python scripts/fold_study.py terms [--grid 64x16]
+    python scripts/fold_study.py dem [--grid 64x16]
+    python scripts/fold_study.py figure
+
+Each part writes a csv under --out (default docs/fold-study/); grids are ny x nsigma. The
+branch is followed on the symmetric half (HalfProblem); stability is that of the whole domain
+(fvsolver.solvers.full.stability.stability: the slow eigenvalues of J v = mu M v, stable
+when all have Re mu < 0). docs/fold-study.md discusses the results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fvsolver.io.case import load_case
+from fvsolver.io.figures import streamfunction
+from fvsolver.model.rheology import make_law, make_rheology
+from fvsolver.solvers.full import FullProblem, HalfProblem, smallest_singular_value, solve_full
+from fvsolver.solvers.full.arclength import Arclength, continue_arclength, family, state_weights
+from fvsolver.solvers.full.stability import stability, whole
+
+ROOT = Path(__file__).resolve().parents[1]
+JOP = {"law": "jop", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0.279}
+
+
+def grid_of(text):
+    ny, n = text.split("x")
+    return int(ny), int(n)
+
+
+def scene(theta_deg=29.0, eps=0.09, n1=0.1, n2=-0.1, mu1=None):
+    sets = [f"flow.theta_deg={theta_deg}", f"flow.epsilon={eps}"]
+    case = load_case(ROOT / "cases" / "parabola-29deg", sets)
+    rh = make_rheology({"mu1": mu1 or JOP, "N1": {"law": "constant", "value": n1},
+                        "N2": {"law": "constant", "value": n2}})
+    return case, rh
+
+
+def start(case, rh, ny, n, tol=1e-10):
+    sol = solve_full(case.channel, rh, case.theta, case.epsilon, 0.0, ny=ny, nsigma=n, tol=tol)
+    return sol.problem, sol.x
+
+
+def describe(prob, x) -> dict:
+    full, xf = whole(prob, x)
+    grid, f = full.fields(xf)
+    st = full.unpack(xf)
+    psi = streamfunction(grid.z, f["v"]) / full.epsilon
+    right = slice(full.ny // 2, full.ny)
+    return {"max_u": float(np.max(f["u"])), "max_v": float(np.max(np.abs(f["v"]))),
+            "width": float(st["yr"] - st["yl"]),
+            "r_fit": float(np.polyfit(grid.b, grid.s, 1)[0]),
+            "psi_max_right": float(psi[:, right].max()),
+            "psi_min_right": float(psi[:, right].min())}
+
+
+def follow_fr(prob0, x0_full, beyond=1.0, fr_max=15.0, max_steps=80, ds=0.5, tol=1e-10,
+              on_point=None, max_folds=None):
+    """The Fr branch of the half problem from Fr = 0; ends ``beyond`` in Fr after the fold."""
+    make = family(prob0, "froude", half=True)
+    hp = make(0.0)
+    x0 = hp.restrict(x0_full)
+    ac = Arclength(make, state_weights(hp, x0), tol=tol)
+
+    def stop(br, q):
+        return bool(br.folds) and q.lam < br.folds[0].lam - beyond
+
+    br = ac.follow(x0, 0.0, ds=ds, max_steps=max_steps, lam_bounds=(-1.0, fr_max), stop=stop,
+                   on_point=on_point, ds_max=1.0, max_folds=max_folds)
+    return make, br, ac
+
+
+def write(path: Path, rows: list[dict]):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    keys = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, keys)
+        w.writeheader()
+        w.writerows(rows)
+    print(f"wrote {path}")
+
+
+def part_branch(args):
+    case, rh = scene()
+    rows, folds = [], []
+    for g in args.grids.split(","):
+        ny, n = grid_of(g)
+        t0 = time.perf_counter()
+        prob, sol_x = start(case, rh, ny, n)
+        count = [0]
+
+        def on_point(p, g=g, count=count, prob=prob):
+            make = family(prob, "froude", half=True)
+            hp = make(p.lam)
+            row = {"grid": g, "Fr": p.lam, "s": p.s, "dFr_ds": p.tl, "det_sign": p.det_sign,
+                   "newton": p.newton, "residual": p.residual, **describe(hp, p.x)}
+            if args.stability_every and count[0] % args.stability_every == 0:
+                mu = stability(hp, p.x, k=6)
+                row["mu_max_real"] = float(mu.real.max())
+                row["stable"] = bool(mu.real.max() < 0)
+            count[0] += 1
+            rows.append(row)
+            print({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in row.items()},
+                  flush=True)
+
+        make, br, ac = follow_fr(prob, sol_x, on_point=on_point, max_steps=args.max_steps)
+        for f in br.folds:
+            full, xf = whole(make(f.lam), f.x)
+            smin = smallest_singular_value(full, xf)
+            mu = stability(make(f.lam), f.x, k=6)
+            folds.append({"grid": g, "Fr_fold": f.lam, "dFr_ds": f.tl, "sigma_min": smin,
+                          "mu_max_real": float(mu.real.max()), **describe(make(f.lam), f.x),
+                          "wall_s": round(time.perf_counter() - t0, 1),
+                          "jacobians": ac.jacobians})
+            print("FOLD", folds[-1], flush=True)
+        print(g, "ended:", br.reason, "rejected", br.rejected, flush=True)
+    write(Path(args.out) / "branch.csv", rows)
+    write(Path(args.out) / "folds.csv", folds)
+
+
+def fold_of(case, rh, ny, n, fr_max=15.0):
+    prob, x = start(case, rh, ny, n)
+    make, br, _ = follow_fr(prob, x, fr_max=fr_max, max_folds=1, max_steps=80)
+    if br.folds:
+        return br.folds[0].lam, br.reason
+    return None, br.reason
+
+
+def part_laws(args):
+    ny, n = grid_of(args.grid)
+    rows = []
+    laws = {"jop": JOP,
+            "linear, Jop slope at I0": None,
+            "linear 0.3 + 0.36 I": {"law": "linear", "a": 0.3, "b": 0.36},
+            "linear 0.7557 I": {"law": "linear", "a": 0.0, "b": 0.7557}}
+    # a line through Jop at the reference I0 with Jop's slope there
+    case, rh = scene()
+    i0 = rh.steady_inertial_number(case.theta).I0
+    jop = make_law(JOP, "mu1")
+    laws["linear, Jop slope at I0"] = {"law": "linear", "b": float(jop.derivative(i0)),
+                                       "a": float(jop(i0) - jop.derivative(i0) * i0)}
+    todo = [("N1", v, -0.1, "jop") for v in (0.0, 0.05, 0.1, 0.2)]
+    todo += [("N2", 0.1, v, "jop") for v in (-0.2, -0.15, -0.05, -0.03)]
+    todo += [("mu1", 0.1, -0.1, k) for k in laws if k != "jop"]
+    for what, n1, n2, law in todo:
+        case, rh = scene(n1=n1, n2=n2, mu1=laws[law])
+        st = rh.steady_inertial_number(case.theta)
+        x = float(st.I0 * rh.mu1.derivative(st.I0) / rh.mu1(st.I0))
+        t0 = time.perf_counter()
+        fr, why = fold_of(case, rh, ny, n)
+        rows.append({"vary": what, "N1": n1, "N2": n2, "mu1": law, "I0": st.I0,
+                     "x_slope": x, "grid": args.grid, "Fr_fold": fr, "ended": why,
+                     "wall_s": round(time.perf_counter() - t0, 1)})
+        print(rows[-1], flush=True)
+    write(Path(args.out) / "laws.csv", rows)
+
+
+class MaskedInertia:
+    """make(Fr) with inertia only on some momentum rows: R0 + mask (R_Fr - R0)."""
+
+    def __init__(self, prob: HalfProblem, prob0: HalfProblem, mask: np.ndarray):
+        self.p, self.p0, self.mask = prob, prob0, mask
+        self.size = prob.size
+        self.channel = prob.channel
+
+    def residual(self, x):
+        r0 = self.p0.residual(x)
+        return r0 + self.mask * (self.p.residual(x) - r0)
+
+    def jacobian(self, x, r=None):
+        import scipy.sparse as sp
+
+        j0 = self.p0.jacobian(x)
+        m = sp.diags(self.mask)
+        return (j0 + m @ (self.p.jacobian(x) - j0)).tocsc()
+
+    def mass(self):
+        return self.p.mass()
+
+
+def part_terms(args):
+    ny, n = grid_of(args.grid)
+    case, rh = scene()
+    prob, x_full = start(case, rh, ny, n)
+    base = family(prob, "froude", half=True)
+    hp = base(0.0)
+    rs = prob.row_slices()
+    rows = []
+    # the size of each inertia term at the fold of the full problem
+    make, br, _ = follow_fr(prob, x_full, max_folds=1)
+    f = br.folds[0]
+    full, xf = whole(make(f.lam), f.x)
+    inert = full.residual(xf) - replace_fr(full, 0.0).residual(xf)
+    st = full.unpack(xf)
+    b_f, _ = full.lattice_columns(st["yl"], st["yr"])
+    sy = np.diff(st["s"]) / ((st["yr"] - st["yl"]) / full.ny)
+    sizes = {"x": math.tan(full.theta), "y": full.epsilon * float(np.max(np.abs(sy))),
+             "z": 1.0}
+    for blk in ("x", "y", "z"):
+        a = float(np.max(np.abs(inert[rs[blk]])))
+        rows.append({"part": "size at the fold", "rows": blk, "Fr": f.lam, "max_inertia": a,
+                     "reference_term": sizes[blk], "ratio": a / sizes[blk]})
+        print(rows[-1], flush=True)
+    # which inertia rows make the branch turn: inertia switched on in some rows only
+    for label, blocks in (("x only", ("x",)), ("y and z only", ("y", "z")),
+                          ("y only", ("y",)), ("all", ("x", "y", "z"))):
+        mfull = np.zeros(prob.size)
+        for blk in blocks:
+            mfull[rs[blk]] = 1.0
+        mask = mfull[hp.rows]
+
+        def make_m(lam, mask=mask):
+            return MaskedInertia(base(lam), base(0.0), mask)
+
+        x0 = hp.restrict(x_full)
+        ac = Arclength(make_m, state_weights(hp, x0), tol=1e-10)
+        brm = ac.follow(x0, 0.0, ds=0.5, max_steps=80, lam_bounds=(-1.0, 30.0), max_folds=1,
+                        ds_max=1.0)
+        fold = brm.folds[0].lam if brm.folds else None
+        rows.append({"part": "inertia switched on in", "rows": label, "Fr": fold,
+                     "ended": brm.reason, "last_Fr": brm.points[-1].lam})
+        print(rows[-1], flush=True)
+    write(Path(args.out) / "terms.csv", rows)
+
+
+def replace_fr(prob: FullProblem, fr: float) -> FullProblem:
+    from dataclasses import replace
+
+    return replace(prob, froude=fr)
+
+
+def part_dem(args):
+    ny, n = grid_of(args.grid)
+    rows = []
+    for theta in (23.0, 25.0, 27.0, 29.0):
+        case, rh = scene(theta_deg=theta)
+        fr_dem = case.I_char * args.h_over_d * math.sqrt(args.phi)
+        t0 = time.perf_counter()
+        sol = solve_full(case.channel, rh, case.theta, case.epsilon, 0.0, ny=ny, nsigma=n,
+                         tol=1e-10)
+        make = family(sol.problem, "froude", half=True)
+        hp = make(0.0)
+        x0 = hp.restrict(sol.x)
+        res = continue_arclength(make, 0.0, x0, fr_dem, tol=1e-10, max_steps=80)
+        d0 = describe(hp, x0)
+        row = {"theta_deg": theta, "I_char": case.I_char, "Fr_DEM": fr_dem, "grid": args.grid,
+               "status": res.status, "Fr_fold": res.fold_lam, "sigma_min_fold": res.sigma_min,
+               **{f"{k}_Fr0": v for k, v in d0.items()}}
+        if res.reached:
+            d1 = describe(make(fr_dem), res.x)
+            row.update({f"{k}_FrDEM": v for k, v in d1.items()})
+            mu = stability(make(fr_dem), res.x, k=6)
+            row["stable_FrDEM"] = bool(mu.real.max() < 0)
+        row["wall_s"] = round(time.perf_counter() - t0, 1)
+        rows.append(row)
+        print(row, flush=True)
+    write(Path(args.out) / "dem.csv", rows)
+
+
+def part_figure(args):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(args.out)
+    with (out / "branch.csv").open() as fh:
+        br = list(csv.DictReader(fh))
+    laws = []
+    if (out / "laws.csv").is_file():
+        with (out / "laws.csv").open() as fh:
+            laws = list(csv.DictReader(fh))
+    fig, ax = plt.subplots(1, 3 if laws else 2, figsize=(14 if laws else 10, 4.2))
+    for g in dict.fromkeys(r["grid"] for r in br):
+        rr = [r for r in br if r["grid"] == g]
+        fr = np.array([float(r["Fr"]) for r in rr])
+        v = np.array([float(r["max_v"]) for r in rr])
+        psi = np.array([float(r["r_fit"]) for r in rr])
+        stab = [r.get("stable", "") for r in rr]
+        (line,) = ax[0].plot(fr, v, "-", lw=1, label=f"{g} (ny x nsigma)")
+        for i, s in enumerate(stab):
+            if s in ("True", "False"):
+                ax[0].plot(fr[i], v[i], "o" if s == "True" else "x", color=line.get_color(),
+                           ms=4)
+        ax[1].plot(fr, psi, "-", lw=1, color=line.get_color())
+    ax[0].set_xlabel("Fr")
+    ax[0].set_ylabel("max |v|")
+    ax[0].set_title("branch in Fr (o: no growing mode found, x: growing mode)")
+    ax[0].legend(fontsize=8)
+    ax[1].set_xlabel("Fr")
+    ax[1].set_ylabel("fitted surface ratio r = ds/db")
+    ax[1].set_title("surface ratio along the branch")
+    if not laws:
+        fig.tight_layout()
+        fig.savefig(ROOT / "docs" / "fold-study.png", dpi=110)
+        print("wrote docs/fold-study.png")
+        return
+    for what, key in (("N1", "N1"), ("N2", "N2")):
+        rr = [r for r in laws if r["vary"] == what and r["Fr_fold"]]
+        ax[2].plot([float(r[key]) for r in rr], [float(r["Fr_fold"]) for r in rr], "o-",
+                   label=f"vary {what} (other at reference)")
+    ax[2].set_xlabel("N1 or N2 (constant laws)")
+    ax[2].set_ylabel("fold Fr*")
+    ax[2].set_title(f"fold location, grid {laws[0]['grid']}")
+    ax[2].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs" / "fold-study.png", dpi=110)
+    print("wrote docs/fold-study.png")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("part", choices=("branch", "laws", "terms", "dem", "figure"))
+    ap.add_argument("--grids", default="32x8,64x16,128x32")
+    ap.add_argument("--grid", default="64x16")
+    ap.add_argument("--stability-every", type=int, default=1)
+    ap.add_argument("--max-steps", type=int, default=80)
+    ap.add_argument("--h-over-d", type=float, default=25.0)
+    ap.add_argument("--phi", type=float, default=0.54)
+    ap.add_argument("--out", default=str(ROOT / "docs" / "fold-study"))
+    args = ap.parse_args()
+    {"branch": part_branch, "laws": part_laws, "terms": part_terms, "dem": part_dem,
+     "figure": part_figure}[args.part](args)
+
+
+if __name__ == "__main__":
+    main()
