@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Regenerate the SYNTHETIC example profiles in cases/synthetic-profiles/.
 
-Each file is the section-4 asymptotic solution (fvsolver.inference.inverse.forward_profile) of a
+Each file is the section-4 asymptotic solution (fvsolver.inference.synthetic.forward_profile) of a
 dimensional parabolic channel b = y^2 / (2 R), R = 0.1 m, for glass beads (d = 150 um,
 rho_p = 2500 kg/m^3, phi = 0.6), a Jop friction law, N1 = 0.1 and N2 = -0.05 - 0.15 I,
 sampled every 0.1 mm over -45 mm ... 45 mm (dry channel on both sides), with Gaussian noise
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from fvsolver import __version__
-from fvsolver.inference.inverse import forward_profile
+from fvsolver.inference.synthetic import forward_profile
 
 RADIUS_M = 0.1
 GRAIN_DIAMETER_M = 150e-6

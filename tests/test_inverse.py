@@ -1,7 +1,7 @@
 """``fvsolver infer`` (paper section 6): algebra, recovery, uncertainty coverage, bad input, CLI.
 
 Data are generated here from the forward model (the section-4 asymptotic solution of a
-dimensional parabolic channel, :func:`fvsolver.inference.inverse.forward_profile`); the shipped
+dimensional parabolic channel, :func:`fvsolver.inference.synthetic.forward_profile`); the shipped
 synthetic files are checked only at the end.
 """
 
@@ -17,7 +17,11 @@ import pytest
 
 from fvsolver.errors import InputError
 from fvsolver.front.cli import main
-from fvsolver.inference import inverse as inv
+from fvsolver.inference import algebra as alg
+from fvsolver.inference import command, profiles
+from fvsolver.inference import estimate as estm
+from fvsolver.inference import synthetic as syn
+from fvsolver.inference import uncertainty as unc
 from fvsolver.model.rheology import make_rheology
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,7 +43,7 @@ def params(theta_deg, flux):
 @pytest.fixture(scope="module")
 def scene():
     """theta = 25 deg, Q = 85 g/s, R = 0.1 m: I ~ 0.21, N2 ~ -0.082, C ~ 1.06, r ~ -0.107."""
-    return inv.forward_profile(25.0, 0.085, RADIUS, RHEOLOGY)
+    return syn.forward_profile(25.0, 0.085, RADIUS, RHEOLOGY)
 
 
 def noisy(scene, seed):
@@ -65,8 +69,8 @@ N2_VALUES = [-0.4, -0.19, -0.1, -0.02, 0.0, 0.05, 0.2]
 
 @pytest.mark.parametrize("n2", N2_VALUES)
 def test_round_trip_with_c_equal_one(n2):
-    r = inv.surface_ratio(n2, 1.0)
-    back, c = inv.n2_from_ratio(r)
+    r = alg.surface_ratio(n2, 1.0)
+    back, c = alg.n2_from_ratio(r)
     assert c == 1.0
     assert back == pytest.approx(n2, abs=1e-14)
 
@@ -78,8 +82,8 @@ def test_round_trip_with_self_consistent_c(n1, n2):
     rheo = make_rheology({"mu1": GLASS_BEADS, "N1": n1, "N2": n2})
     c_true = float(rheo.C(0.3))
     r = rheo.surface_ratio(0.3)
-    assert r == pytest.approx(inv.surface_ratio(n2, c_true), rel=1e-14, abs=1e-16)
-    back, c = inv.n2_from_ratio(r, n1)
+    assert r == pytest.approx(alg.surface_ratio(n2, c_true), rel=1e-14, abs=1e-16)
+    back, c = alg.n2_from_ratio(r, n1)
     assert back == pytest.approx(n2, abs=1e-13)
     assert c == pytest.approx(c_true, abs=1e-13)
 
@@ -88,23 +92,23 @@ def test_sign_and_not_the_printed_6_5():
     """N2 < 0 gives r < 0 (upward surface) and is recovered as N2 < 0; the printed (6.5),
     N2 = 4 r / (5 (r - 1)), would return the opposite sign."""
     n2 = -0.1
-    r = inv.surface_ratio(n2, 1.0)
+    r = alg.surface_ratio(n2, 1.0)
     assert r < 0
-    back, _ = inv.n2_from_ratio(r)
+    back, _ = alg.n2_from_ratio(r)
     assert back < 0 and back == pytest.approx(n2, abs=1e-14)
     printed = 4 * r / (5 * (r - 1))
     assert printed > 0 and printed == pytest.approx(-n2)
     # and with C != 1 the printed form (which drops C) is off in magnitude too
-    back, c = inv.n2_from_ratio(inv.surface_ratio(n2, 1 + (0.3 - n2) / 3), 0.3)
+    back, c = alg.n2_from_ratio(alg.surface_ratio(n2, 1 + (0.3 - n2) / 3), 0.3)
     assert back == pytest.approx(n2, abs=1e-14) and c > 1
 
 
 @pytest.mark.parametrize("n1", [None, 0.1])
 @pytest.mark.parametrize("r", [-0.3, -0.1, 0.05])
 def test_derivatives_of_the_inverse(n1, r):
-    d_n2, d_c = inv.dn2_dr(r, n1)
+    d_n2, d_c = alg.dn2_dr(r, n1)
     h = 1e-6
-    (a2, ac), (b2, bc) = inv.n2_from_ratio(r + h, n1), inv.n2_from_ratio(r - h, n1)
+    (a2, ac), (b2, bc) = alg.n2_from_ratio(r + h, n1), alg.n2_from_ratio(r - h, n1)
     assert d_n2 == pytest.approx((a2 - b2) / (2 * h), rel=1e-7)
     assert d_c == pytest.approx((ac - bc) / (2 * h), rel=1e-7, abs=1e-12)
 
@@ -112,7 +116,7 @@ def test_derivatives_of_the_inverse(n1, r):
 def test_inertial_number_inverts_the_forward_flux(scene):
     """(6.1) with sqrt(C) applied to the forward model's own S returns its I0."""
     _, _, _, truth = scene
-    i = inv.inertial_number(truth["S_integral"], truth["C"], params(25.0, 0.085))
+    i = alg.inertial_number(truth["S_integral"], truth["C"], params(25.0, 0.085))
     assert i == pytest.approx(truth["I"], rel=1e-12)
 
 
@@ -121,8 +125,8 @@ def test_inertial_number_inverts_the_forward_flux(scene):
 def test_noise_free_recovery_with_true_n1(theta_deg, flux):
     """Tolerances: N2, C, mu1 and r to 1e-9 (exact algebra on exact data); I to 1e-6
     (trapezoid rule on a 0.1 mm grid, measured ~1e-10)."""
-    y, s, b, truth = inv.forward_profile(theta_deg, flux, RADIUS, RHEOLOGY)
-    est = inv.estimate(y, s, b, params(theta_deg, flux), n1=N1_TRUE)
+    y, s, b, truth = syn.forward_profile(theta_deg, flux, RADIUS, RHEOLOGY)
+    est = estm.estimate(y, s, b, params(theta_deg, flux), n1=N1_TRUE)
     assert est.r == pytest.approx(truth["surface_ratio"], rel=1e-9)
     assert est.r_par == pytest.approx(truth["surface_ratio"], rel=1e-9)
     assert est.N2 == pytest.approx(truth["N2"], rel=1e-9)
@@ -138,7 +142,7 @@ def test_noise_free_recovery_with_true_n1(theta_deg, flux):
 def test_noise_free_with_c_equal_one_has_the_predicted_bias(scene):
     """C = 1 when the truth has C != 1: N2 -> N2/C, I -> I/sqrt(C), mu1 -> mu1/C = tan theta."""
     y, s, b, truth = scene
-    est = inv.estimate(y, s, b, params(25.0, 0.085))
+    est = estm.estimate(y, s, b, params(25.0, 0.085))
     c = truth["C"]
     assert c > 1.05  # the bias is visible
     assert est.C == 1.0
@@ -171,12 +175,12 @@ def test_uncertainty_coverage(scene, method, seeds, samples):
     z = {k: [] for k in KEYS}
     for seed in range(seeds):
         _, s, b = noisy(scene, 1000 + seed)
-        est = inv.estimate(y, s, b, p, n1=N1_TRUE)
+        est = estm.estimate(y, s, b, p, n1=N1_TRUE)
         if method == "bootstrap":
-            std, failed = inv.bootstrap_std(y, s, b, est, p, N1_TRUE, samples, seed)
+            std, failed = unc.bootstrap_std(y, s, b, est, p, N1_TRUE, samples, seed)
             assert failed == 0
         else:
-            std = inv.linearised_std(est, p, N1_TRUE)
+            std = unc.linearised_std(est, p, N1_TRUE)
         values = est.scalars()
         for k, t in KEYS.items():
             z[k].append((values[k] - truth[t]) / std[k])
@@ -190,8 +194,8 @@ def test_uncertainty_coverage(scene, method, seeds, samples):
 
 def test_noise_estimate(scene):
     y, s, b = noisy(scene, 7)
-    assert inv.noise_sigma(y, s) == pytest.approx(SIGMA_S, rel=0.12)
-    assert inv.noise_sigma(y, b) == pytest.approx(SIGMA_B, rel=0.12)
+    assert estm.noise_sigma(y, s) == pytest.approx(SIGMA_S, rel=0.12)
+    assert estm.noise_sigma(y, b) == pytest.approx(SIGMA_B, rel=0.12)
 
 
 # ---- bad input ----------------------------------------------------------------------------
@@ -251,13 +255,13 @@ def test_surface_below_base(tmp_path, capsys, scene):
 def test_small_negative_depth_in_dry_parts_is_noise(scene):
     y, s, b = noisy(scene, 3)
     assert np.min(s - b) < -2 * SIGMA_S  # noise makes the dry surface dip below the base
-    inv.estimate(y, s, b, params(25.0, 0.085))  # no error
+    estm.estimate(y, s, b, params(25.0, 0.085))  # no error
 
 
 def test_too_few_wetted_points(tmp_path, capsys):
     y = np.linspace(-0.04, 0.04, 33)  # 2.5 mm spacing
-    y, s, b, _ = inv.forward_profile(25.0, 0.0005, RADIUS, RHEOLOGY, y=y)
-    assert 3 <= np.count_nonzero(s > b) < inv.MIN_WETTED
+    y, s, b, _ = syn.forward_profile(25.0, 0.0005, RADIUS, RHEOLOGY, y=y)
+    assert 3 <= np.count_nonzero(s > b) < profiles.MIN_WETTED
     err = run_bad(capsys, write_profile(tmp_path / "narrow.csv", y, s, b))
     assert "too few wetted points" in err and "at least 10" in err
 
@@ -296,10 +300,10 @@ def test_missing_and_invalid_parameters(tmp_path, capsys, scene):
 
 def test_read_errors_are_input_errors(tmp_path):
     with pytest.raises(InputError, match="no such file"):
-        inv.collect_files([str(tmp_path / "nothing.csv")])
+        profiles.collect_files([str(tmp_path / "nothing.csv")])
     (tmp_path / "empty").mkdir()
     with pytest.raises(InputError, match="no \\*.csv"):
-        inv.collect_files([str(tmp_path / "empty")])
+        profiles.collect_files([str(tmp_path / "empty")])
 
 
 # ---- command line -------------------------------------------------------------------------
@@ -338,7 +342,7 @@ def test_cli_folder_with_per_file_values(tmp_path, capsys):
     folder.mkdir()
     truths = {}
     for k, (theta, flux) in enumerate([(24.0, 0.07), (26.0, 0.09), (27.5, 0.06)]):
-        y, s, b, truth = inv.forward_profile(theta, flux, RADIUS, RHEOLOGY)
+        y, s, b, truth = syn.forward_profile(theta, flux, RADIUS, RHEOLOGY)
         rng = np.random.default_rng(k)
         s = s + SIGMA_S * rng.standard_normal(y.size)
         b = b + SIGMA_B * rng.standard_normal(y.size)
@@ -431,7 +435,7 @@ FULL_RHEOLOGY = {"mu1": {"law": "jop", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0.27
 @pytest.fixture(scope="module")
 def full_synthetic():
     """A profile made by the full solver (N2 = -0.12, eps ~ 0.06, Fr ~ 2.7), small noise."""
-    from fvsolver.inference.full_fit import full_forward_profile
+    from fvsolver.inference.synthetic import full_forward_profile
 
     params = {"theta_deg": 26.0, "flux_kg_s": 0.08, "grain_diameter_m": 150e-6,
               "particle_density_kg_m3": 2500.0, "volume_fraction": 0.6, "gravity_m_s2": 9.81}
@@ -443,8 +447,8 @@ def full_synthetic():
 
 
 def test_full_model_correction_recovers_n2_of_a_full_solver_profile(full_synthetic):
+    from fvsolver.inference.estimate import estimate
     from fvsolver.inference.full_fit import full_model_fit
-    from fvsolver.inference.inverse import estimate
 
     y, s, b, truth, params = full_synthetic
     est = estimate(y, s, b, params, 0.1, name="full-synthetic")
@@ -459,8 +463,8 @@ def test_full_model_correction_recovers_n2_of_a_full_solver_profile(full_synthet
 
 
 def test_full_model_correction_with_the_area_fitted(full_synthetic):
+    from fvsolver.inference.estimate import estimate
     from fvsolver.inference.full_fit import full_model_fit
-    from fvsolver.inference.inverse import estimate
 
     y, s, b, truth, params = full_synthetic
     est = estimate(y, s, b, params, 0.1, name="full-synthetic")
@@ -597,7 +601,7 @@ def test_a_batch_writes_the_good_files_and_names_the_bad(tmp_path, capsys, scene
     with (out / "inference_table.csv").open() as fh:
         assert [r["file"] for r in csv.DictReader(fh)] == ["a_good.csv", "d_good.csv"]
     assert (out / "inference_summary.png").is_file()
-    with (out / inv.FAILED_TABLE).open() as fh:
+    with (out / command.FAILED_TABLE).open() as fh:
         failed = list(csv.DictReader(fh))
     assert [Path(r["file"]).name for r in failed] == ["b_mm.csv", "c_corrupt.csv"]
     assert [r["exit_code"] for r in failed] == ["2", "2"]
@@ -607,7 +611,7 @@ def test_a_batch_writes_the_good_files_and_names_the_bad(tmp_path, capsys, scene
     corrupt.unlink()
     assert main(args) == 0
     capsys.readouterr()
-    assert not (out / inv.FAILED_TABLE).exists()
+    assert not (out / command.FAILED_TABLE).exists()
 
 
 def test_several_files_one_missing(tmp_path, capsys, scene):

@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     _case_args(p, out=False)
 
     p = sub.add_parser("infer", help="infer I, mu1 and N2 from measured surface profiles")
-    from fvsolver.inference.inverse import add_arguments  # local: keeps `check` start-up light
+    from fvsolver.inference.command import add_arguments  # local: keeps `check` start-up light
 
     add_arguments(p)
     return parser
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _dispatch(args) -> int:
     if args.command == "infer":
-        from fvsolver.inference.inverse import main_infer
+        from fvsolver.inference.command import main_infer
 
         return main_infer(args)
     if args.command == "sweep":

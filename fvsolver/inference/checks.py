@@ -29,7 +29,7 @@ from fvsolver.errors import InputError
 from fvsolver.inference.profiles import OPTION, Profile
 
 if TYPE_CHECKING:
-    from fvsolver.inference.inverse import Estimate
+    from fvsolver.inference.estimate import Estimate
 
 #: (refuse above, warn above), metres: a laboratory laser profile spans centimetres to ~1 m
 SPAN_M = (10.0, 2.0)

@@ -1,6 +1,6 @@
 """The full-model correction of ``fvsolver infer`` (issue: inference, step 4).
 
-The shallow inference (:mod:`fvsolver.inference.inverse`) reads N2 off the leading-order relation
+The shallow inference (:mod:`fvsolver.inference.estimate`) reads N2 off the leading-order relation
 s_y = r b_y. At the measured eps and Fr the full solver's surface differs from that relation
 (docs/numerics.md section 12), so here N2 is fitted through the full solver instead:
 
@@ -201,30 +201,3 @@ def full_model_fit(y, s, b, params: dict, rheology: dict, est, n1: float | None,
         rec["flux_predicted_kg_s"] = float(sol.problem.flux(sol.x) * sc.flux)
         rec["flux_measured_kg_s"] = float(params["flux_kg_s"])
     return rec
-
-
-def full_forward_profile(theta_deg: float, flux_kg_s: float, radius_m: float, rheology: dict,
-                         *, grain_diameter_m: float = 150e-6,
-                         particle_density_kg_m3: float = 2500.0, volume_fraction: float = 0.6,
-                         gravity_m_s2: float = 9.81, y: np.ndarray | None = None,
-                         grid=GRID) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
-    """Noise-free ``(y, s, b, truth)`` in metres made by the full solver (not the asymptotics)
-    for a dimensional parabolic channel b = y^2 / (2 R): synthetic data for the correction."""
-    from fvsolver.inference.inverse import parabola_scene
-    from fvsolver.solvers.full import solve_full
-
-    rheo, theta, i_char, channel, sc, nd = parabola_scene(
-        theta_deg, flux_kg_s, radius_m, rheology, grain_diameter_m, particle_density_kg_m3,
-        volume_fraction, gravity_m_s2)
-    sol = solve_full(nd, rheo, theta, sc.epsilon, sc.froude, ny=grid[0], nsigma=grid[1],
-                     I_char=i_char, tol=1e-10)
-    if y is None:
-        y = np.linspace(-0.04, 0.04, 801)
-    y = np.asarray(y, dtype=float)
-    b = channel.b(y)
-    s = surface_in_metres(sol, nd, sc, y, b)
-    st = sol.state
-    truth = {"N2": float(rheo.N2(sol.asymptotic.I0)), "epsilon": sc.epsilon,
-             "froude": sc.froude, "H_m": sc.H, "W_m": sc.W,
-             "y_left_m": float(st["yl"] * sc.W), "y_right_m": float(st["yr"] * sc.W)}
-    return y, s, b, truth

@@ -6,15 +6,13 @@ import csv
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fvsolver.inference.estimate import Estimate, pointwise_gradients
 from fvsolver.inference.profiles import Profile
 from fvsolver.io.atomic import atomic_write
 
-if TYPE_CHECKING:
-    from fvsolver.inference.inverse import Estimate
 
 # ---- writing ------------------------------------------------------------------------------
 def _clean(obj):
@@ -92,8 +90,6 @@ def figure_profile(path: Path, profile: Profile, est: Estimate, rec: dict) -> Pa
     from fvsolver.io.figures import BASE, SURFACE, plt
 
     y, s, b = profile.y, profile.s, profile.b
-    from fvsolver.inference.inverse import pointwise_gradients  # local: inverse imports this module
-
     g = pointwise_gradients(y, s, b, est)
     S, B, y0, s0, b0 = est.par
     mm = 1e3
