@@ -16,7 +16,7 @@ import pytest
 from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.errors import SolverError
 from fvsolver.front.cli import main
-from fvsolver.front.pipeline import Log, Progress
+from fvsolver.front.progress import Progress
 from fvsolver.io import resources
 from fvsolver.io.case import load_case
 from fvsolver.solvers import full as fvfull
@@ -57,7 +57,7 @@ def test_every_stage_reports_its_steps_in_the_log(tmp_path, capsys):
 
 
 def test_an_eta_only_when_the_residual_falls():
-    p = Progress(Log(None, quiet=True), tol=1e-8)
+    p = Progress(tol=1e-8)
     p.points = [(0.0, -2.0), (1.0, -2.0), (2.0, -2.0)]
     assert p._eta(1e-2) == ", stalled"
     p.points = [(0.0, -2.0), (1.0, -2.01), (2.0, -2.02)]

@@ -97,15 +97,14 @@ OVERRIDES = ["grid.ny=24", "grid.nsigma=8", 'solver.method="full"', "output.figu
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
     """``compare`` run from Python (no command line): the four files it writes."""
-    from fvsolver.front.pipeline import Log, run_compare
+    from fvsolver.front.compare import run_compare
     from fvsolver.io.case import load_case
 
     root = Path(__file__).resolve().parents[1]
     case = load_case(root / "cases" / "parabola-29deg", OVERRIDES)
     assert case.overrides == tuple(OVERRIDES)
     out = tmp_path_factory.mktemp("compare")
-    log = Log(None, quiet=True)
-    run_compare(case, out, log)
+    run_compare(case, out)
     return out
 
 

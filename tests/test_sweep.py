@@ -146,7 +146,7 @@ def test_resume_runs_only_the_failed_and_missing_runs(tmp_path, monkeypatch, cap
 
     calls = counting_runner(monkeypatch)  # the problem is fixed
     assert main(["sweep", str(d), *vary, "--resume"]) == 0
-    assert "1 to run" in capsys.readouterr().out
+    assert "1 to run" in capsys.readouterr().err  # progress: the log, on stderr
     assert calls == [["flow.theta_deg=28.0"]]
     rows = read_rows(d)
     assert [r["status"] for r in rows] == ["ok", "ok", "ok"]

@@ -3,20 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import logging
+import math
 import sys
 
 from fvsolver import __version__
 from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError
-from fvsolver.front.pipeline import (
-    Log,
-    format_numbers,
-    output_dir,
-    run_asymptotic,
-    run_compare,
-    run_full,
-    write_resolved,
-)
-from fvsolver.io.case import dump_toml, load_case
+from fvsolver.front.attributes import output_dir, write_resolved
+from fvsolver.front.compare import run_compare
+from fvsolver.front.logs import FILE_ONLY, LEVELS, log_file, terminal
+from fvsolver.front.run import run_asymptotic, run_full
+from fvsolver.io.case import Case, load_case
+from fvsolver.io.toml_writer import dump_toml
+
+log = logging.getLogger(__name__)
 
 
 def _case_args(p: argparse.ArgumentParser, out: bool = True) -> None:
@@ -27,6 +27,18 @@ def _case_args(p: argparse.ArgumentParser, out: bool = True) -> None:
         p.add_argument("--out", metavar="DIR", help="output folder (default CASE_DIR/output)")
 
 
+def _verbosity() -> argparse.ArgumentParser:
+    """``--verbose`` / ``--quiet``, on every command."""
+    p = argparse.ArgumentParser(add_help=False)
+    g = p.add_argument_group("messages").add_mutually_exclusive_group()
+    g.add_argument("--verbose", "-v", dest="verbosity", action="store_const", const="verbose",
+                   default="default", help="every message on the terminal (log.txt has them "
+                                           "all anyway)")
+    g.add_argument("--quiet", "-q", dest="verbosity", action="store_const", const="quiet",
+                   help="no progress on the terminal, only warnings and errors")
+    return p
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fvsolver",
@@ -34,21 +46,23 @@ def build_parser() -> argparse.ArgumentParser:
                     "rheology: shallow asymptotics and full solver.")
     parser.add_argument("--version", action="version", version=f"fvsolver {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    common = [_verbosity()]
 
-    p = sub.add_parser("run", help="solve with [solver].method; also writes asymptotic.nc")
+    p = sub.add_parser("run", help="solve with [solver].method; also writes asymptotic.nc",
+                       parents=common)
     _case_args(p)
     p.add_argument("--resume", action="store_true", help="continue from OUT/restart.nc")
-    p.add_argument("--quiet", action="store_true", help="no progress on the terminal")
 
-    p = sub.add_parser("asymptotic", help="write the section-4 asymptotic solution only")
+    p = sub.add_parser("asymptotic", help="write the section-4 asymptotic solution only",
+                       parents=common)
     _case_args(p)
-    p.add_argument("--quiet", action="store_true")
 
-    p = sub.add_parser("compare", help="run both solvers and write their differences")
+    p = sub.add_parser("compare", help="run both solvers and write their differences",
+                       parents=common)
     _case_args(p)
-    p.add_argument("--quiet", action="store_true", help="no progress on the terminal")
 
-    p = sub.add_parser("sweep", help="run a case over the product of --vary values")
+    p = sub.add_parser("sweep", help="run a case over the product of --vary values",
+                       parents=common)
     _case_args(p)
     p.add_argument("--vary", action="append", default=[], required=True,
                    metavar="KEY=V1,V2,...", help="a case key and its values (TOML)")
@@ -60,10 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep the runs already ok in OUT/sweep/sweep.csv (same varied values); "
                         "run only the failed and missing ones")
 
-    p = sub.add_parser("check", help="validate a case; print it resolved and its numbers")
+    p = sub.add_parser("check", help="validate a case; print it resolved and its numbers",
+                       parents=common)
     _case_args(p, out=False)
 
-    p = sub.add_parser("infer", help="infer I, mu1 and N2 from measured surface profiles")
+    p = sub.add_parser("infer", help="infer I, mu1 and N2 from measured surface profiles",
+                       parents=common)
     from fvsolver.inference.command import add_arguments  # local: keeps `check` start-up light
 
     add_arguments(p)
@@ -73,20 +89,21 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return _dispatch(args)
-    except InputError as exc:
-        print(f"fvsolver: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except SolverError as exc:
-        print(f"fvsolver: solver error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except Interrupted as exc:  # SIGINT / SIGTERM: one line, no traceback
-        print(f"fvsolver: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except OSError as exc:  # an output folder that cannot be made, a file that cannot be read
-        print(f"fvsolver: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-        return EXIT_INPUT
+    with terminal(LEVELS[args.verbosity]):
+        try:
+            return _dispatch(args)
+        except InputError as exc:
+            log.error("fvsolver: error: %s", exc)
+            return exc.exit_code
+        except SolverError as exc:
+            log.error("fvsolver: solver error: %s", exc)
+            return exc.exit_code
+        except Interrupted as exc:  # SIGINT / SIGTERM: one line, no traceback
+            log.error("fvsolver: %s", exc)
+            return exc.exit_code
+        except OSError as exc:  # an output folder that cannot be made, a file not readable
+            log.error("fvsolver: error: %s: %s", exc.filename or "", exc.strerror or exc)
+            return EXIT_INPUT
 
 
 def _dispatch(args) -> int:
@@ -103,37 +120,36 @@ def _dispatch(args) -> int:
             sweep(args.case_dir, args.vary, args.overrides, args.out, args.executor,
                   args.workers, args.scheduler, resume=args.resume)
         except SweepError as exc:
-            print(f"fvsolver: {exc}", file=sys.stderr)
+            log.error("fvsolver: %s", exc)
             return exc.exit_code
         except KeyboardInterrupt:  # before the first run started (validating the cases)
-            print("fvsolver: sweep interrupted (Ctrl-C) before any run finished",
-                  file=sys.stderr)
+            log.error("fvsolver: sweep interrupted (Ctrl-C) before any run finished")
             return 130
         return 0
     case = load_case(args.case_dir, args.overrides)
-    if args.command == "check":
+    if args.command == "check":  # the result, on standard output
         print(dump_toml(case.resolved, header=f"resolved case {case.file}"))
         print(format_numbers(case))
         if case.channel.bounded:
             print(case.admissibility().summary())
         if case.method == "full":  # refuse laws the full problem cannot carry (exit 2)
-            case.require_admissible(warn=lambda msg: print(msg, file=sys.stderr))
+            case.require_admissible(warn=log.warning)
         return 0
     out = output_dir(case, args.out)
-    log = Log(out / "log.txt", quiet=getattr(args, "quiet", False))
     previous = _catch_signals()
     try:
-        return _solve(args, case, out, log)
+        with log_file(out / "log.txt"):
+            try:
+                return _solve(args, case, out)
+            except SolverError as exc:
+                log.error("solver error: %s", exc, extra=FILE_ONLY)  # main() says it
+                raise
     except InputError as exc:  # raised while solving: name the case file too
         if exc.file is None:
             exc.file = case.file
         raise
-    except SolverError as exc:
-        log(f"solver error: {exc}", terminal=False)
-        raise
     finally:
         _restore_signals(previous)
-        log.close()
 
 
 def _catch_signals() -> dict:
@@ -160,24 +176,35 @@ def _restore_signals(previous: dict) -> None:
         signal.signal(sig, h)
 
 
-def _solve(args, case, out, log) -> int:
-    log(f"fvsolver {__version__} {args.command} {case.file}")
+def _solve(args, case: Case, out) -> int:
+    log.info("fvsolver %s %s %s", __version__, args.command, case.file)
     write_resolved(case, out)
     if args.command == "compare":
-        run_compare(case, out, log)
+        run_compare(case, out)
         return 0
     full = args.command == "run" and case.method == "full"
     if full:  # before any output: inadmissible laws are refused in seconds (run_full warns)
         case.require_admissible()
     elif case.channel.bounded and not case.admissibility().well_posed:
-        log(f"warning: the asymptotic solution uses only I0, but {case.admissibility().reason()}"
-            " (the full solver refuses these laws)")
-    run_asymptotic(case, out, log)  # `run` always writes the asymptotic solution too
+        log.warning("warning: the asymptotic solution uses only I0, but %s (the full solver "
+                    "refuses these laws)", case.admissibility().reason())
+    run_asymptotic(case, out)  # `run` always writes the asymptotic solution too
     if full:
-        run_full(case, out, log, resume=args.resume)
+        run_full(case, out, resume=args.resume)
     elif getattr(args, "resume", False):
-        log("--resume: nothing to resume with method = 'asymptotic'")
+        log.info("--resume: nothing to resume with method = 'asymptotic'")
     return 0
+
+
+def format_numbers(case: Case) -> str:
+    """The numbers ``check`` prints, one a line."""
+    rows = []
+    for key, value in case.numbers().items():
+        rows.append(f"{key:>14} = {value:.8g}" if math.isfinite(value) else f"{key:>14} = {value}")
+    rows.append(f"{'I0 roots':>14} : {case.steady.note}")
+    rows.append(f"{'I_char':>14} : {case.I_char_note}")
+    return "\n".join(rows)
+
 
 
 def entry() -> None:  # console script

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import logging
 import signal
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -24,9 +25,17 @@ from pathlib import Path
 import numpy as np
 
 from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
-from fvsolver.front.pipeline import Log, output_dir, run_asymptotic, run_full, write_resolved
+from fvsolver.front.attributes import output_dir, write_resolved
+from fvsolver.front.compare import differences
+from fvsolver.front.logs import log_file, terminal_silenced
+from fvsolver.front.run import run_asymptotic, run_full
 from fvsolver.io.atomic import atomic_write
-from fvsolver.io.case import load_case, parse_override
+from fvsolver.io.case import load_case
+from fvsolver.io.figures import streamfunction
+from fvsolver.io.netcdf import read
+from fvsolver.io.schema import parse_override
+
+log = logging.getLogger(__name__)
 
 #: exit code of a sweep stopped by Ctrl-C (128 + SIGINT, the shell convention)
 EXIT_INTERRUPTED = 130
@@ -84,19 +93,22 @@ def combinations(varies: list[str]) -> tuple[list[str], list[list[str]]]:
 
 
 def run_one(case_dir: str, overrides: list[str], out: str) -> dict:
-    """One run of a sweep (a top-level function, so that processes and Dask can ship it)."""
+    """One run of a sweep (a top-level function, so that processes and Dask can ship it); its
+    messages go to its own ``log.txt``, none to the terminal."""
     case = load_case(case_dir, overrides)
     out_path = Path(out)
-    log = Log(out_path / "log.txt", quiet=True)
+    with terminal_silenced(), log_file(out_path / "log.txt"):
+        return _run_one(case, out_path)
+
+
+def _run_one(case, out_path: Path) -> dict:
     try:
         write_resolved(case, out_path)
-        sol = run_asymptotic(case, out_path, log)
+        sol = run_asymptotic(case, out_path)
         row = {k: v for k, v in sol.summary().items() if k in RESULT_KEYS}
         row.update(epsilon=case.epsilon, froude=case.froude)
         if case.method == "full":
-            full = run_full(case, out_path, log)
-            from fvsolver.io.netcdf import read
-
+            full = run_full(case, out_path)
             attrs = read(out_path / "solution.nc")[1]
             row.update(full_iterations=int(attrs["iterations"]),
                        full_residual=float(attrs["residual"]),
@@ -108,8 +120,6 @@ def run_one(case_dir: str, overrides: list[str], out: str) -> dict:
         if exc.file is None:
             exc.file = case.file
         raise
-    finally:
-        log.close()
 
 
 def _failed(exit_code: int, kind: str, exc: BaseException) -> dict:
@@ -145,9 +155,6 @@ def run_member(case_dir: str, overrides: list[str], out: str) -> dict:
 
 def comparison(full, asym) -> dict:
     """Scalars comparing a full solution with the asymptotic one (a sweep row's columns)."""
-    from fvsolver.front.pipeline import differences
-    from fvsolver.io.figures import streamfunction
-
     grid, fields = full.fields()
     _, scalars = differences(grid, fields, asym)
     st = full.state
@@ -273,7 +280,7 @@ def sweep(case_dir: str, varies: list[str], base_overrides: list[str], out: str 
                 rows[i] = old
     todo = [i for i in range(len(jobs)) if i not in rows]
     note = f" ({len(rows)} already ok in {table.name}, {len(todo)} to run)" if resume else ""
-    print(f"sweep: {len(jobs)} runs into {root}{note}", flush=True)
+    log.info("sweep: %d runs into %s%s", len(jobs), root, note)
 
     def write_table() -> None:
         extra = sorted({k for r in rows.values() for k in r}
@@ -294,7 +301,7 @@ def sweep(case_dir: str, varies: list[str], base_overrides: list[str], out: str 
         done = len(rows)
         state = "ok" if row["status"] == "ok" else \
             f"FAILED (exit {row['exit_code']}): {row['error']}"
-        print(f"sweep: {done}/{len(jobs)} {names[i]} {' '.join(runs[i])} {state}", flush=True)
+        log.info("sweep: %d/%d %s %s %s", done, len(jobs), names[i], " ".join(runs[i]), state)
 
     if rows or not todo:
         write_table()
@@ -305,7 +312,7 @@ def sweep(case_dir: str, varies: list[str], base_overrides: list[str], out: str 
         raise SweepError(
             f"sweep interrupted (Ctrl-C): {len(rows)} of {len(jobs)} runs finished, {kept}; "
             "continue with --resume", EXIT_INTERRUPTED) from None
-    print(f"wrote {table}", flush=True)
+    log.info("wrote %s", table)
     failed = [i for i in sorted(rows) if rows[i]["status"] != "ok"]
     if failed:
         codes = {int(rows[i]["exit_code"]) for i in failed}

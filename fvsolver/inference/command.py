@@ -3,8 +3,8 @@ figure 9 per file, the table and figure 10 for several, the failures listed)."""
 
 from __future__ import annotations
 
+import logging
 import math
-import sys
 from pathlib import Path
 
 from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
@@ -12,6 +12,8 @@ from fvsolver.inference.output import figure_profile, figure_summary, write_json
 from fvsolver.inference.profiles import FILE_KEYS, UNITS, collect_files, read_profile
 from fvsolver.inference.record import infer_profile
 from fvsolver.io.atomic import atomic_write
+
+log = logging.getLogger(__name__)
 
 
 def add_arguments(p) -> None:
@@ -68,7 +70,7 @@ def _one_line(exc: Exception) -> str:
 
 def _report(exc: Exception) -> None:
     kind = "solver error" if isinstance(exc, SolverError) else "error"
-    print(f"fvsolver: {kind}: {_one_line(exc)}", file=sys.stderr, flush=True)
+    log.error("fvsolver: %s: %s", kind, _one_line(exc))
 
 
 def write_failures(path: Path, failures: list[tuple[str, Exception]]) -> Path:
@@ -85,7 +87,8 @@ def write_failures(path: Path, failures: list[tuple[str, Exception]]) -> Path:
 
 def _infer_one(path: Path, cli: dict, args, n1, rheology, k: int, out: Path,
                stem: str) -> dict:
-    """Read, infer, write ``stem.json`` and ``stem.png`` for one file; print its line."""
+    """Read, infer, write ``stem.json`` and ``stem.png`` for one file; print its result line
+    (standard output: the command's result; warnings go to the log)."""
     prof = read_profile(path, cli)
     rec, est = infer_profile(prof, n1, args.bootstrap, args.seed + k)
     if rheology is not None:
@@ -104,13 +107,13 @@ def _infer_one(path: Path, cli: dict, args, n1, rheology, k: int, out: Path,
     write_json(out / f"{stem}.json", rec)
     figure_profile(out / f"{stem}.png", prof, est, rec)
     for w in rec["warnings"]:
-        print(f"fvsolver: warning: {prof.path}: {w}", file=sys.stderr)
+        log.warning("fvsolver: warning: %s: %s", prof.path, w)
     sd = rec["N2_std"] or 0.0
     si = rec["inertial_number_std"] or 0.0
     print(f"{Path(prof.path).name}: I = {rec['inertial_number']:.4g} ± {si:.2g}, "
           f"mu1 = {rec['mu1']:.4g}, N2 = {rec['N2']:.4g} ± {sd:.2g}, "
           f"r = {rec['surface_ratio']:.4g}, {est.n_wetted} wetted points "
-          f"-> {out / (stem + '.json')}", file=sys.stdout)
+          f"-> {out / (stem + '.json')}")
     if rheology is not None:
         fm = rec["full_model"]
         print(f"  full model (eps = {fm['epsilon']:.3g}, Fr = {fm['froude']:.3g}): "
@@ -118,9 +121,9 @@ def _infer_one(path: Path, cli: dict, args, n1, rheology, k: int, out: Path,
               f"difference {fm['N2_difference']:+.3g}), rms misfit "
               f"{fm['rms_residual_m']:.2g} m, {fm['full_solves']} full solves")
         if not fm["converged"]:
-            print("  warning: the full-model fit stopped before its step criterion (the "
-                  "line search found no lower misfit; usually the noise floor): "
-                  "\"converged\": false in the JSON")
+            log.warning("  warning: the full-model fit stopped before its step criterion (the "
+                        "line search found no lower misfit; usually the noise floor): "
+                        "\"converged\": false in the JSON")
     return rec
 
 
@@ -200,6 +203,6 @@ def main_infer(args) -> int:
     write_failures(failed_table, failures)
     listed = "; ".join(f"{Path(f).name}: {_one_line(e)}" for f, e in failures)
     total = len(files) + n_missing
-    print(f"fvsolver: error: {len(failures)} of {total} profiles failed (listed in "
-          f"{failed_table}; the {len(records)} others are written): {listed}", file=sys.stderr)
+    log.error(f"fvsolver: error: {len(failures)} of {total} profiles failed (listed in "
+              f"{failed_table}; the {len(records)} others are written): {listed}")
     return EXIT_INPUT if any(isinstance(e, InputError) for _, e in failures) else EXIT_SOLVER

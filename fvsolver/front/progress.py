@@ -1,0 +1,105 @@
+"""The full solver's progress, stage by stage, as log messages (a solver ``Monitor``)."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+log = logging.getLogger(__name__)
+
+#: a stage that has run this long shows its steps on the terminal too (log.txt has them all)
+LOUD_AFTER_S = 2.0
+
+
+def whole_state(prob, x):
+    """(FullProblem, whole state) of a solve that may run on a HalfProblem."""
+    return getattr(prob, "full", prob), prob.expand(x)
+
+
+class Progress:
+    """What the full solver is doing, stage by stage (fvsolver.solvers.full.Monitor): one
+    line per stage (each grid of the sequence, each continuation point) at INFO; every
+    pseudo-time step and rejected try at INFO for the final stage and for any stage that runs
+    longer than LOUD_AFTER_S, at DEBUG otherwise (so log.txt has them all); an ETA only while
+    the residual falls at a useful rate ("stalled" otherwise). It enforces
+    ``max_wall_time_s`` and keeps the current state (for a checkpoint on SIGINT or SIGTERM).
+    ``on_done(stage, prob, x)`` hears every converged stage with the whole state."""
+
+    def __init__(self, tol: float, max_wall_time_s: float | None = None, on_done=None):
+        self.tol = tol
+        self.max_wall_time_s = max_wall_time_s
+        self.on_done = on_done
+        self.t_run = time.perf_counter()
+        self.points = []
+        self.current = None  # (stage, prob, x, step): the latest accepted state
+        self.label = None
+        self.loud = False
+        self.t_stage = self.t_run
+
+    def _level(self) -> int:
+        return logging.INFO if self.loud else logging.DEBUG
+
+    # ---- the Monitor interface ---------------------------------------------------------
+    def stage(self, label, prob, x) -> None:
+        self.label, self.points = label, []
+        self.t_stage = time.perf_counter()
+        self.loud = getattr(label, "kind", "final") == "final"
+        self.current = (label, prob, x, 0)
+        worst = max(prob.residual_norms(x).values())
+        log.log(self._level(), "%s: solving from max residual %.2e", label, worst)
+
+    def _say(self, msg: str) -> None:
+        if not self.loud and time.perf_counter() - self.t_stage > LOUD_AFTER_S:
+            self.loud = True  # a slow stage: from now on its steps show on the terminal
+            log.info("%s: still solving (%.1f s)", self.label,
+                     time.perf_counter() - self.t_stage)
+        log.log(self._level(), msg)
+
+    def step(self, label, prob, x, rep) -> None:
+        self.current = (label, prob, x, rep.iteration)
+        worst = max(rep.norms.values())
+        self.points.append((rep.wall_s, math.log10(max(worst, 1e-300))))
+        norms = " ".join(f"{k}={v:.2e}" for k, v in rep.norms.items())
+        self._say(f"  step {rep.iteration:3d}  dtau={rep.dtau:.2e}  {norms}  "
+                  f"({rep.wall_s:.2f} s{self._eta(worst)})")
+
+    def rejected(self, label, it, dtau, why) -> None:
+        self._say(f"  step {it:3d}  rejected at dtau={dtau:.2e} ({why}); retrying")
+
+    def done(self, label, sol) -> None:
+        c = sol.counts
+        final = getattr(label, "kind", "final") == "final"
+        log.log(logging.INFO if not final or self.loud else logging.DEBUG,
+                "%s: converged in %d steps (%d rejected), max residual %.2e, %.2f s",
+                label, sol.iterations, c.get("rejected", 0), sol.residual, sol.wall_time_s)
+        if self.on_done is not None and label:
+            self.on_done(label, *whole_state(sol.problem, sol.x))
+
+    def failed(self, label, exc) -> None:
+        log.info("%s: no steady state: %s", label, exc)
+
+    def expired(self):
+        if self.max_wall_time_s is None:
+            return None
+        elapsed = time.perf_counter() - self.t_run
+        if elapsed <= self.max_wall_time_s:
+            return None
+        return (f"solver.max_wall_time_s = {self.max_wall_time_s:g} s reached "
+                f"({elapsed:.1f} s)")
+
+    # ---- the ETA -----------------------------------------------------------------------
+    def _eta(self, worst: float) -> str:
+        """An ETA from the last few steps when the max residual falls by at least 0.05 decades
+        a step there, 'stalled' when it does not fall, nothing when it falls slowly."""
+        if worst <= self.tol or len(self.points) < 2:
+            return ""
+        pts = self.points[-4:]
+        drop = pts[0][1] - pts[-1][1]  # decades over the window
+        steps = len(pts) - 1
+        if drop <= 0.0:
+            return ", stalled"
+        if drop / steps < 0.05:
+            return ", slow"
+        rate = drop / max(pts[-1][0] - pts[0][0], 1e-9)  # decades per second
+        return f", ETA {max(pts[-1][1] - math.log10(self.tol), 0.0) / rate:.1f} s"

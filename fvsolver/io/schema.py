@@ -1,0 +1,186 @@
+"""The case-file schema: every key of ``case.toml``, its kind, default and allowed range
+(:data:`SCHEMA`), the check of one value against it (:func:`check_value`), and ``--set``
+overrides (:func:`parse_override`, :func:`apply_overrides`, :func:`override_texts`).
+
+Errors are :class:`~fvsolver.errors.InputError` naming the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from fvsolver.errors import InputError
+from fvsolver.io.toml_writer import toml_value
+from fvsolver.model.channel import SHAPE_PARAMETERS
+
+REQUIRED = object()
+#: absurd grids are refused by the schema itself (the memory estimate refuses the rest)
+MAX_NY = 100_000
+MAX_NSIGMA = 10_000
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One scalar key: its kind, default and allowed range."""
+
+    kind: str  # "float" | "int" | "str" | "bool" | "list"
+    default: Any = REQUIRED
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = True
+    hi_open: bool = True
+    choices: tuple[str, ...] | None = None
+    doc: str = ""
+
+    def allowed(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.lo is not None and self.hi is not None:
+            return (f"a number in {'(' if self.lo_open else '['}{self.lo:g}, "
+                    f"{self.hi:g}{')' if self.hi_open else ']'}")
+        if self.lo is not None:
+            return f"a number {'>' if self.lo_open else '>='} {self.lo:g}"
+        return {"str": "a string", "bool": "true or false", "list": "a list of numbers"}.get(
+            self.kind, "a number")
+
+
+#: The case-file schema. Channel parameters and rheology laws are checked by their builders.
+SCHEMA: dict[str, dict[str, Spec]] = {
+    "channel": {
+        "shape": Spec("str", "parabola", choices=tuple(SHAPE_PARAMETERS)),
+        "radius_m": Spec("float", lo=0.0, doc="parabola, dimensional: b = y^2/(2R)"),
+        "coefficients": Spec("list", doc="polynomial: b = sum c_k y^k"),
+        "wavelength": Spec("float", 2.0, lo=1.0, doc="cosine, dimensionless"),
+        "amplitude_m": Spec("float", lo=0.0, doc="cosine, dimensional"),
+        "wavelength_m": Spec("float", lo=0.0, doc="cosine, dimensional"),
+        "exponent": Spec("float", 2.0, lo=2.0, lo_open=False, doc="power: b = |2y|^n"),
+        "depth_m": Spec("float", lo=0.0, doc="power, dimensional"),
+        "half_width_m": Spec("float", lo=0.0, doc="power, dimensional"),
+        "file": Spec("str", doc="table: CSV with columns y,b"),
+        "smoothing": Spec("float", lo=0.0, lo_open=False, doc="table: spline penalty"),
+    },
+    "flow": {
+        "theta_deg": Spec("float", lo=0.0, hi=90.0),
+        "epsilon": Spec("float", lo=0.0, hi=10.0, hi_open=False),
+        "froude": Spec("float", 0.0, lo=0.0, lo_open=False),
+        "flux_kg_s": Spec("float", lo=0.0),
+        "grain_diameter_m": Spec("float", lo=0.0),
+        "particle_density_kg_m3": Spec("float", lo=0.0),
+        "volume_fraction": Spec("float", lo=0.0, hi=1.0),
+        "gravity_m_s2": Spec("float", 9.81, lo=0.0),
+    },
+    "grid": {
+        "ny": Spec("int", 128, lo=1, lo_open=False, hi=MAX_NY, hi_open=False),
+        "nsigma": Spec("int", 32, lo=2, lo_open=False, hi=MAX_NSIGMA, hi_open=False),
+    },
+    "solver": {
+        "method": Spec("str", "full", choices=("full", "asymptotic")),
+        "tolerance": Spec("float", 1e-8, lo=0.0),
+        "max_iterations": Spec("int", 200000, lo=1, lo_open=False),
+        "max_wall_time_s": Spec("float", 86400.0, lo=0.0,
+                                doc="wall-clock limit of the full solver (seconds)"),
+        "regularisation": Spec("float", 1e-6, lo=0.0, hi=1e-2, lo_open=False, hi_open=False,
+                               doc="delta in |D| -> sqrt(|D|^2 + delta^2); |D| is O(1), so "
+                                   "delta > 1e-2 changes the solution itself"),
+        "admissibility": Spec("str", "refuse", choices=("refuse", "warn"),
+                              doc="laws whose mu1/C falls below tan(theta) at large I: refuse "
+                                  "(exit 2) or only warn (full solver)"),
+        "control": Spec("str", "flux", choices=("flux", "area")),
+        "area": Spec("float", lo=0.0),
+    },
+    "output": {
+        "figures": Spec("bool", True),
+    },
+}
+TOP_LEVEL = {"title": Spec("str", "")}
+SECTIONS = (*SCHEMA, "rheology")
+RHEOLOGY_KEYS = ("mu1", "N1", "N2")
+DIMENSIONAL_KEYS = ("flux_kg_s", "grain_diameter_m", "particle_density_kg_m3", "volume_fraction")
+
+def suggest(word: str, options) -> str:
+    match = difflib.get_close_matches(word, list(options), n=1, cutoff=0.5)
+    return f" (did you mean '{match[0]}'?)" if match else ""
+
+
+def check_value(key: str, spec: Spec, value: Any) -> Any:
+    """Type- and range-check one value; return it normalised (ints to floats for floats)."""
+
+    def bad(why: str):
+        raise InputError(f"{value!r} is not allowed ({why}); allowed: {spec.allowed()}", key=key)
+
+    if spec.kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            bad("not a number")
+        value = float(value)
+        if not math.isfinite(value):
+            bad("not finite")
+    elif spec.kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            bad("not an integer")
+    elif spec.kind == "str":
+        if not isinstance(value, str):
+            bad("not a string")
+        if spec.choices and value not in spec.choices:
+            bad("unknown" + suggest(value, spec.choices))
+        return value
+    elif spec.kind == "bool":
+        if not isinstance(value, bool):
+            bad("not a boolean")
+        return value
+    elif spec.kind == "list":
+        if not isinstance(value, list) or not value or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in value
+        ):
+            bad("not a non-empty list of finite numbers")
+        return [float(v) for v in value]
+    if spec.lo is not None and (value <= spec.lo if spec.lo_open else value < spec.lo):
+        bad("too small")
+    if spec.hi is not None and (value >= spec.hi if spec.hi_open else value > spec.hi):
+        bad("too large")
+    return value
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``section.key=value`` -> (["section", "key"], value); the value is parsed as TOML."""
+    if "=" not in text:
+        raise InputError(f"--set {text!r}: expected KEY=VALUE, e.g. --set grid.ny=64", key="--set")
+    key, raw = text.split("=", 1)
+    path = [p.strip() for p in key.strip().split(".")]
+    if not all(path):
+        raise InputError(f"--set {text!r}: empty key component", key="--set")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # a bare word: take it as a string
+    return path, value
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    for text in overrides or []:
+        path, value = parse_override(text)
+        node = data
+        for part in path[:-1]:
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise InputError(f"--set {text!r}: {part!r} is a value, not a table", key="--set")
+            node = child
+        node[path[-1]] = value
+    return data
+
+
+def override_texts(overrides: Mapping[str, Any] | Iterable[str] | None) -> list[str]:
+    """Overrides as ``KEY=VALUE`` texts: a list of texts as given, or a mapping
+    ``{"grid.ny": 64}`` whose values are written as TOML (so they parse back to themselves)."""
+    if overrides is None:
+        return []
+    if isinstance(overrides, str):
+        return [overrides]
+    if isinstance(overrides, Mapping):
+        return [f"{key}={toml_value(value)}" for key, value in overrides.items()]
+    return list(overrides)

@@ -1,0 +1,151 @@
+"""The resolved case as typed, frozen settings: one dataclass per table of ``case.toml``.
+
+They are built by :func:`fvsolver.io.case.load_case` from the validated dict (every value
+already checked against :data:`fvsolver.io.schema.SCHEMA`, defaults filled in, so building
+them cannot fail on user input) and read as attributes: ``case.settings.solver.tolerance``
+instead of ``case.resolved["solver"]["tolerance"]``. The field names are the TOML keys;
+``None`` is a key the case does not use (``epsilon`` in a dimensional case, ``radius_m`` of a
+cosine channel). :meth:`CaseSettings.to_dict` gives the resolved dict back (the content of
+``case.resolved.toml``), and ``CaseSettings.from_resolved(d).to_dict() == d``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from types import MappingProxyType
+from typing import Any
+
+
+def _table(obj) -> dict[str, Any]:
+    """The TOML table of one settings object: its fields that are set, lists as lists."""
+    out = {}
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if value is None:
+            continue
+        if isinstance(value, tuple):
+            value = list(value)
+        elif isinstance(value, Mapping):
+            value = dict(value)
+        out[f.name] = value
+    return out
+
+
+@dataclass(frozen=True)
+class FlowTable:
+    """``[flow]``: the slope, and either eps and Fr (dimensionless case) or the flux and the
+    grains (dimensional case, whose eps and Fr follow from the scales: ``Case.epsilon``)."""
+
+    theta_deg: float
+    epsilon: float | None = None
+    froude: float | None = None
+    flux_kg_s: float | None = None
+    grain_diameter_m: float | None = None
+    particle_density_kg_m3: float | None = None
+    volume_fraction: float | None = None
+    gravity_m_s2: float | None = None
+
+    @property
+    def dimensional(self) -> bool:
+        return self.flux_kg_s is not None
+
+
+@dataclass(frozen=True)
+class ChannelTable:
+    """``[channel]``: the shape and the parameters of that shape (the others are None)."""
+
+    shape: str
+    radius_m: float | None = None
+    coefficients: tuple[float, ...] | None = None
+    wavelength: float | None = None
+    amplitude_m: float | None = None
+    wavelength_m: float | None = None
+    exponent: float | None = None
+    depth_m: float | None = None
+    half_width_m: float | None = None
+    file: str | None = None
+    smoothing: float | None = None
+
+    def parameters(self) -> dict[str, Any]:
+        """The shape's parameters as the channel builder takes them (``shape`` included)."""
+        return _table(self)
+
+
+@dataclass(frozen=True)
+class RheologyTable:
+    """``[rheology]``: each law as its resolved table, e.g. ``{"law": "jop", "mu_s": ...}``
+    (read-only mappings)."""
+
+    mu1: Mapping[str, Any]
+    N1: Mapping[str, Any]
+    N2: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class GridTable:
+    """``[grid]``: columns across the channel and cells through the depth."""
+
+    ny: int
+    nsigma: int
+
+
+@dataclass(frozen=True)
+class SolverTable:
+    """``[solver]``: the method and the full solver's options (see
+    :meth:`fvsolver.io.case.Case.solver_settings` for the solver's own settings object)."""
+
+    method: str
+    tolerance: float
+    max_iterations: int
+    max_wall_time_s: float
+    regularisation: float
+    admissibility: str
+    control: str
+    area: float | None = None
+
+
+@dataclass(frozen=True)
+class OutputTable:
+    """``[output]``: what is written besides the netCDF files."""
+
+    figures: bool
+
+
+#: the settings class of each table, in the order of case.resolved.toml
+TABLES: dict[str, type] = {"channel": ChannelTable, "flow": FlowTable, "grid": GridTable,
+                           "solver": SolverTable, "output": OutputTable,
+                           "rheology": RheologyTable}
+
+
+@dataclass(frozen=True)
+class CaseSettings:
+    """Every value a run uses, typed: the title and one frozen object per table."""
+
+    title: str
+    channel: ChannelTable
+    flow: FlowTable
+    grid: GridTable
+    solver: SolverTable
+    output: OutputTable
+    rheology: RheologyTable
+
+    @classmethod
+    def from_resolved(cls, resolved: Mapping[str, Any]) -> CaseSettings:
+        """From the validated, resolved dict (:func:`fvsolver.io.case.load_case` makes it)."""
+        tables = {}
+        for name, kind in TABLES.items():
+            table = dict(resolved[name])
+            if name == "channel" and "coefficients" in table:
+                table["coefficients"] = tuple(table["coefficients"])
+            if name == "rheology":
+                table = {k: MappingProxyType(dict(v)) for k, v in table.items()}
+            tables[name] = kind(**table)
+        return cls(title=resolved.get("title", ""), **tables)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved dict: ``title`` and one table per section (unused keys left out)."""
+        out: dict[str, Any] = {"title": self.title}
+        for name in TABLES:
+            out[name] = _table(getattr(self, name))
+        return out
