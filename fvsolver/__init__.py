@@ -1,7 +1,25 @@
 """fvsolver: steady dense granular flows in channels with a second-order mu(I) rheology.
 
-The shallow asymptotic solution of Gadal, Johnson & Gray (section 4), and (in progress) a
-full finite-volume solver of the same equations; see README.md.
+The shallow asymptotic solution of Gadal, Johnson & Gray (section 4) and a full
+finite-volume solver of the same equations; see README.md. The Python API
+(:mod:`fvsolver.api`): ``load_case``, ``solve``, ``open_dataset``, ``Comparison``, imported on
+first use so that ``import fvsolver`` stays cheap.
 """
 
 __version__ = "0.1.0"
+
+#: the names of fvsolver.api that ``fvsolver`` re-exports
+API = ("load_case", "solve", "open_dataset", "Comparison")
+__all__ = ["__version__", *API]
+
+
+def __getattr__(name: str):
+    if name in API:
+        from fvsolver import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'fvsolver' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *API})

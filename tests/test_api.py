@@ -1,0 +1,109 @@
+"""The Python API (fvsolver.api): the README's example, datasets equal to the files the
+command line writes, cases from dicts and overrides, and a cheap ``import fvsolver``."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fvsolver
+from fvsolver.errors import InputError
+from fvsolver.front.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE = ROOT / "cases" / "parabola-29deg"
+SMALL = {"grid.ny": 24, "grid.nsigma": 8}
+
+
+def readme_example() -> str:
+    """The Python block that follows the README's marker comment."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    m = re.search(r"<!-- the test suite runs this example \(tests/test_api.py\) -->\n"
+                  r"```python\n(.*?)```", text, re.S)
+    assert m, "README.md lost its API example"
+    return m.group(1)
+
+
+def test_the_readme_example_runs(monkeypatch, capsys):
+    monkeypatch.chdir(ROOT)  # the example names the case relative to the repository
+    exec(compile(readme_example(), "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert re.search(r"r = -?\d\.\d{4}, max u = \d\.\d{4}", out)
+    assert "width: full" in out
+
+
+def test_solve_returns_what_the_command_line_writes(tmp_path):
+    """Same variables, coordinates, values and attributes (history aside: its time stamp)."""
+    xr = pytest.importorskip("xarray")
+    case = fvsolver.load_case(CASE, SMALL)
+    ds = fvsolver.solve(case, method="asymptotic")
+    assert main(["asymptotic", str(CASE), "--set", "grid.ny=24", "--set", "grid.nsigma=8",
+                 "--out", str(tmp_path), "--quiet"]) == 0
+    with xr.open_dataset(tmp_path / "asymptotic.nc") as ref:
+        assert set(ds.data_vars) == set(ref.data_vars)
+        assert set(ds.coords) == set(ref.coords) >= {"xi", "sigma", "y", "z"}
+        xr.testing.assert_equal(ds, ref.load())  # values and coordinates
+        assert {k: ds[k].attrs for k in ds.variables} == {k: ref[k].attrs for k in ref.variables}
+        stamp = re.compile(r"^\S+ ")
+        assert {k: v for k, v in ds.attrs.items() if k != "history"} == \
+            {k: v for k, v in ref.attrs.items() if k != "history"}
+        assert stamp.sub("", ds.attrs["history"]) == stamp.sub("", ref.attrs["history"])
+
+
+def test_history_records_the_overrides_and_out_keeps_the_files(tmp_path):
+    case = fvsolver.load_case(CASE, ["grid.ny=24"]).with_overrides({"grid.nsigma": 8})
+    assert case.overrides == ("grid.ny=24", "grid.nsigma=8")
+    assert (case.ny, case.nsigma) == (24, 8)
+    ds = fvsolver.solve(case, method="asymptotic", out=tmp_path)
+    assert ds.attrs["history"].endswith("--set grid.ny=24 --set grid.nsigma=8")
+    assert (tmp_path / "asymptotic.nc").is_file() and (tmp_path / "log.txt").is_file()
+    assert "wrote" in (tmp_path / "log.txt").read_text()
+    again = fvsolver.open_dataset(tmp_path / "asymptotic.nc")
+    np.testing.assert_array_equal(again.u.values, ds.u.values)
+
+
+def test_a_case_from_a_dict_equals_the_same_case_from_its_folder():
+    import tomllib
+
+    data = tomllib.loads((CASE / "case.toml").read_text())
+    from_dict = fvsolver.load_case(data, SMALL)
+    from_dir = fvsolver.load_case(CASE, SMALL)
+    assert from_dict.settings == from_dir.settings
+    assert from_dict.epsilon == from_dir.epsilon and from_dict.I_char == from_dir.I_char
+    data["flow"]["theta_deg"] = 95.0  # the case keeps its own copy
+    assert from_dict.settings.flow.theta_deg == 29.0
+    with pytest.raises(InputError) as err:
+        fvsolver.load_case(data)
+    assert err.value.key == "flow.theta_deg" and err.value.file == "<dict>"
+
+
+def test_bad_overrides_and_methods_are_input_errors():
+    with pytest.raises(InputError) as err:
+        fvsolver.load_case(CASE, {"grid.nyy": 8})
+    assert "grid.ny" in str(err.value)  # the suggestion
+    case = fvsolver.load_case(CASE, SMALL)
+    with pytest.raises(InputError) as err:
+        case.with_overrides({"solver.tolerance": -1.0})
+    assert err.value.key == "solver.tolerance"
+    with pytest.raises(InputError, match="allowed: 'full', 'asymptotic', 'compare'"):
+        fvsolver.solve(case, method="exact")
+
+
+def test_import_fvsolver_is_cheap():
+    """``import fvsolver`` loads none of the heavy packages; the API loads on first use."""
+    code = ("import sys, fvsolver\n"
+            "heavy = ('numpy', 'numba', 'scipy', 'netCDF4', 'xarray', 'matplotlib')\n"
+            "print(sorted(m for m in heavy if m in sys.modules))\n"
+            "fvsolver.load_case\n"
+            "print('fvsolver.api' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT,
+                         env={"PYTHONPATH": str(ROOT), "PATH": ""}).stdout.split("\n")
+    assert out[0] == "[]" and out[1] == "True"
+    with pytest.raises(AttributeError):
+        fvsolver.no_such_name  # noqa: B018
