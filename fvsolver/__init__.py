@@ -6,7 +6,7 @@ finite-volume solver of the same equations; see README.md. The Python API
 first use so that ``import fvsolver`` stays cheap.
 """
 
-__version__ = "0.1.0"
+from fvsolver.version import __version__
 
 #: the names of fvsolver.api that ``fvsolver`` re-exports
 API = ("load_case", "solve", "open_dataset", "Comparison")

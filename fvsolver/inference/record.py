@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import math
 
-from fvsolver import __version__
 from fvsolver.inference.checks import check_estimate, check_profile
 from fvsolver.inference.estimate import Estimate, estimate
 from fvsolver.inference.profiles import Profile
 from fvsolver.inference.uncertainty import bootstrap_std, linearised_std
+from fvsolver.version import __version__
 
 C_PAPER = "C = 1 (paper)"
-HEADLINE = "regression"  # which estimate of r is the headline surface_ratio
 HEADLINE_TEXT = ("linear regression of s on b over the wetted region (shape-free, eq. 4.33: "
                  "s = r b + c)")
 

@@ -21,8 +21,8 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
-from fvsolver import __version__
 from fvsolver.io.atomic import atomic_path
+from fvsolver.version import __version__
 
 #: long_name and comment of every variable fvsolver writes.
 VARIABLES: dict[str, tuple[str, str]] = {

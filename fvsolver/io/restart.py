@@ -14,10 +14,10 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
-from fvsolver import __version__
 from fvsolver.errors import InputError
 from fvsolver.io.atomic import atomic_path
 from fvsolver.solvers.full import FullProblem
+from fvsolver.version import __version__
 
 #: long_name of every variable of a checkpoint (all dimensionless, units "1")
 LONG_NAMES = {
