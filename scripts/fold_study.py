@@ -27,7 +27,8 @@ from fvsolver.io.case import load_case
 from fvsolver.io.figures import streamfunction
 from fvsolver.model.rheology import make_law, make_rheology
 from fvsolver.solvers.full import FullProblem, HalfProblem, smallest_singular_value, solve_full
-from fvsolver.solvers.full.arclength import Arclength, continue_arclength, family, state_weights
+from fvsolver.solvers.full.arclength import Arclength, continue_arclength, state_weights
+from fvsolver.solvers.full.families import family
 from fvsolver.solvers.full.stability import stability, whole
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,13 +11,8 @@ import scipy.sparse.linalg as spla
 from fvsolver.io.case import load_case
 from fvsolver.model.rheology import make_law
 from fvsolver.solvers.full import pseudo_time, solve_full
-from fvsolver.solvers.full.arclength import (
-    Arclength,
-    continue_arclength,
-    family,
-    scaled_law,
-    state_weights,
-)
+from fvsolver.solvers.full.arclength import Arclength, continue_arclength, state_weights
+from fvsolver.solvers.full.families import family, scaled_law
 from fvsolver.solvers.full.stability import lu_det_sign, stability
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]

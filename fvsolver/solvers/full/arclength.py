@@ -26,64 +26,19 @@ The stability of the points is in :mod:`fvsolver.solvers.full.stability`.
 
 from __future__ import annotations
 
-import copy
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from fvsolver.errors import SolverError
-from fvsolver.model.rheology import LAW_PARAMETERS, Law, Rheology
 from fvsolver.solvers.full.diagnostics import smallest_singular_value
 from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.stability import lu_det_sign, whole
 from fvsolver.solvers.full.stepping import pseudo_time
-
-#: the coefficients of each normal-stress law that scale with the strength s (the law is
-#: linear in them: s N(I) has these multiplied by s)
-_SCALED = {"constant": ("value",), "linear": ("a", "b"), "saturating": ("a", "b")}
-
-
-# ---- one-parameter families ---------------------------------------------------------------
-def scaled_law(law: Law, s: float) -> Law:
-    """The law s N(I) (constant, linear and saturating laws are linear in their a, b)."""
-    if law.name not in _SCALED:
-        raise ValueError(f"law {law.name!r} cannot be scaled")
-    params = dict(law.params)
-    for k in _SCALED[law.name]:
-        params[k] = s * params[k]
-    packed = np.array([params[k] for k in LAW_PARAMETERS[law.name]], dtype=np.float64)
-    return Law(law.name, params, packed)
-
-
-def family(prob: FullProblem, parameter: str, half: bool = False):
-    """``make(lam)``: ``prob`` with Fr (``"froude"``), eps (``"epsilon"``) or the normal-stress
-    strength s (``"normal_stress"``: N1 and N2 of prob's rheology times s) set to lam; the
-    left half (HalfProblem) when ``half``. I_char is kept (it depends on mu1 alone)."""
-    if parameter not in ("froude", "epsilon", "normal_stress"):
-        raise ValueError(f"parameter {parameter!r}; allowed: froude, epsilon, normal_stress")
-    template = HalfProblem(prob) if half else None
-
-    def make(lam):
-        lam = float(lam)
-        if parameter == "froude":
-            p = replace(prob, froude=lam)
-        elif parameter == "epsilon":
-            p = replace(prob, epsilon=lam)
-        else:
-            rh = prob.rheology
-            p = replace(prob, rheology=Rheology(rh.mu1, scaled_law(rh.N1, lam),
-                                                scaled_law(rh.N2, lam)))
-        if template is None:
-            return p
-        hp = copy.copy(template)  # the mirror maps depend on the grid only
-        hp.full = p
-        return hp
-
-    return make
 
 
 def state_weights(prob, x) -> np.ndarray:
