@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-EXIT_OK = 0
 EXIT_INPUT = 2
 EXIT_SOLVER = 3
 

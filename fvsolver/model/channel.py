@@ -30,7 +30,6 @@ SHAPE_PARAMETERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "table": (("file", "smoothing"), ("file", "smoothing")),
     "flat": ((), ()),
 }
-OPTIONAL = {"wavelength": 2.0, "smoothing": None}
 
 
 class Channel:
@@ -253,7 +252,6 @@ class Table(Channel):
                                        lam=smoothing)
         self._s0, self._s1, self._s2 = spline, spline.derivative(1), spline.derivative(2)
         self.domain = (float(y[0]), float(y[-1]))
-        self.y_data, self.b_data = y, b
         k = int(np.argmin(self.b(y)))
         lo, hi = y[max(k - 1, 0)], y[min(k + 1, y.size - 1)]
         res = minimize_scalar(lambda t: float(self.b(t)), bounds=(lo, hi), method="bounded",

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fvsolver.asymptotic.solution import Grid
 from fvsolver.errors import InputError
 from fvsolver.model.channel import Channel
 
@@ -96,18 +95,7 @@ class TerrainGrid:
         """s - z on the sigma-faces, (nsigma + 1, ny); zero on the surface face."""
         return (1.0 - self.sigma_faces)[:, None] * self.h[None, :]
 
-    # ---- quadrature and output ---------------------------------------------------------
+    # ---- quadrature ------------------------------------------------------------------
     def integrate(self, f: np.ndarray) -> float:
         """Midpoint rule for int int f dz dy over the wetted section (f at cell centres)."""
         return float(np.sum(f * self.h[None, :]) * self.dsigma * self.dxi * self.L)
-
-    def output_grid(self) -> Grid:
-        """The same cell centres as :class:`fvsolver.asymptotic.solution.Grid` (for netCDF,
-        plots)."""
-        return Grid(y=self.y.copy(), sigma=self.sigma.copy(), b=self.b.copy(), s=self.s.copy())
-
-    def colours(self) -> np.ndarray:
-        """Nine-colour labelling (k mod 3, j mod 3) of the 9-point stencil, shape (nsigma, ny)."""
-        k = np.arange(self.nsigma)[:, None] % 3
-        j = np.arange(self.ny)[None, :] % 3
-        return 3 * k + j
