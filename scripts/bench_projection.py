@@ -1,8 +1,16 @@
-"""Time, steps, Krylov iterations and peak memory of the coupled (LU) and the projection
-(column-multigrid Newton-Krylov) linear solvers against the grid size.
+"""Time, steps, Krylov iterations and peak memory of the coupled (LU), the projection
+(column-multigrid Newton-Krylov) and the block-preconditioned (BlockLinear) linear solvers
+against the grid size.
 
     PYTHONPATH=. python scripts/bench_projection.py [--grids 32x8,64x16,128x32,256x64]
                                                     [--case cases/parabola-29deg]
+                                                    [--methods coupled,projection,block]
+    PYTHONPATH=. python scripts/bench_projection.py --iterations [--grids 16x4,...]
+
+``--iterations``: right-preconditioned GMRES iterations (true residual, 1e-8, random
+right-hand side) on the assembled step matrix at the converged state, dtau = 1 and 1e12, for
+every preconditioner kind of fvsolver.solvers.full.block_preconditioner and the column
+multigrid of projection.py.
 
 Each (method, grid) runs in its own process (peak resident memory from getrusage), on the
 same discrete problem from the same start (the asymptotic solution sampled on that grid, no
@@ -39,6 +47,10 @@ def one(case_dir, ny, n, method, out):
         sol = pseudo_time(prob, x0, tol=1e-8, max_iter=100)
         inner = sol.counts["krylov_iterations"]
         builds = sol.counts["factorisations"]
+    elif method == "block":
+        from fvsolver.solvers.full.block_preconditioner import solve_block
+        sol, lin = solve_block(prob, x0, tol=1e-8, max_iter=100)
+        inner, builds = lin.krylov_iterations, lin.factorisations
     else:
         sol, rep = solve_projection(prob, x0, tol=1e-8, max_iter=100)
         inner, builds = rep.inner_iterations, rep.preconditioners
@@ -54,8 +66,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--grids", default="32x8,64x16,128x32,256x64")
     ap.add_argument("--case", default="cases/parabola-29deg")
+    ap.add_argument("--methods", default="coupled,projection,block")
+    ap.add_argument("--iterations", action="store_true")
     ap.add_argument("--one", nargs=5, help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.iterations:
+        iterations(a.case, a.grids)
+        return
     if a.one:
         case_dir, ny, n, method, out = a.one
         one(case_dir, int(ny), int(n), method, out)
@@ -70,7 +87,7 @@ def main():
         for g in a.grids.split(","):
             ny, n = (int(v) for v in g.split("x"))
             res, xs = {}, {}
-            for method in ("coupled", "projection"):
+            for method in a.methods.split(","):
                 out = str(Path(tmp) / f"{method}-{g}.npy")
                 p = subprocess.run([sys.executable, __file__, "--one", a.case, str(ny), str(n),
                                     method, out], capture_output=True, text=True)
@@ -80,17 +97,51 @@ def main():
                     continue
                 res[method] = json.loads(p.stdout.strip().splitlines()[-1])
                 xs[method] = np.load(out)
-            diff = ""
-            if len(xs) == 2:
-                d = np.max(np.abs(xs["projection"] - xs["coupled"]))
-                diff = f"{d / np.max(np.abs(xs['coupled'])):.1e}"
             for method, r in res.items():
                 if r is None:
                     continue
+                diff = ""
+                if method != "coupled" and "coupled" in xs and method in xs:
+                    d = np.max(np.abs(xs[method] - xs["coupled"]))
+                    diff = f"{d / np.max(np.abs(xs['coupled'])):.1e}"
                 print(f"| {g} | {r['size']} | {method} | {r['wall_s']:.2f} | {r['steps']} | "
                       f"{r['inner']} | {r['inner'] / max(r['steps'], 1):.1f} | {r['builds']} | "
-                      f"{r['peak_rss_mb']:.0f} | {diff if method == 'projection' else ''} |",
+                      f"{r['peak_rss_mb']:.0f} | {diff} |",
                       flush=True)
+
+
+def iterations(case_dir, grids):
+    import scipy.sparse as sp
+
+    from fvsolver.asymptotic.solution import solve_asymptotic
+    from fvsolver.io.case import load_case
+    from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time
+    from fvsolver.solvers.full.block_preconditioner import BlockPreconditioner, krylov_iterations
+    from fvsolver.solvers.full.projection import ColumnMultigrid
+
+    kinds = ["simple-exact", "lsc-exact", "simple", "lsc", "coupled", "column-mg"]
+    print("| grid | dtau | " + " | ".join(kinds) + " | stored entries / unknown (coupled) |")
+    print("| --- | --- | " + " | ".join("---" for _ in kinds) + " | --- |")
+    case = load_case(case_dir)
+    asym = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
+    for g in grids.split(","):
+        ny, n = (int(v) for v in g.split("x"))
+        prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
+                           case.I_char, n, ny)
+        x = pseudo_time(prob, initial_state(prob, asym), tol=1e-9, max_iter=100).x
+        jac = prob.jacobian(x)
+        for dtau in (1.0, 1e12):
+            A = (sp.diags(prob.mass() / dtau) - jac).tocsr()
+            b = np.random.default_rng(0).standard_normal(A.shape[0])
+            cells = []
+            for kind in kinds:
+                m = (ColumnMultigrid(A, n, ny) if kind == "column-mg"
+                     else BlockPreconditioner(A, n, ny, kind=kind))
+                if kind == "coupled":
+                    per = m.nnz / A.shape[0]
+                k, res = krylov_iterations(A, b, m)
+                cells.append(f"{k}" + ("" if res <= 1e-6 else f" ({res:.0e})"))
+            print(f"| {g} | {dtau:g} | " + " | ".join(cells) + f" | {per:.0f} |", flush=True)
 
 
 if __name__ == "__main__":
