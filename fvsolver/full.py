@@ -13,7 +13,8 @@ every pseudo-time step (the coupled solve is the projection). dtau grows by swit
 evolution relaxation (dtau <- dtau max(|R_old| / |R_new|, 2), |R| the RMS residual) until
 the step is a Newton step. The
 Jacobian dR/dx is assembled by coloured finite differences of the kernel (one residual per
-colour) and factorised by scipy's sparse LU. The fixed point does not depend on dtau.
+colour) and factorised by :mod:`fvsolver.linear` (SuperLU, or PARDISO where the optional
+pypardiso is installed). The fixed point does not depend on dtau.
 """
 
 from __future__ import annotations
@@ -26,10 +27,12 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import linear
 from .asymptotic import Asymptotic, Grid, solve_asymptotic
 from .channel import Channel
 from .errors import InputError, SolverError
 from .kernels import full as kfull
+from .kernels.assemble import assemble_csc, coloured_layout
 from .rheology import Rheology
 from .wellposed import static_zones_expected, threshold_margin
 
@@ -223,10 +226,17 @@ class FullProblem:
         self._pattern = groups
         return groups
 
-    def jacobian(self, x: np.ndarray, r0: np.ndarray | None = None) -> sp.csc_matrix:
-        """dR/dx by coloured forward differences; the constraint row analytically."""
+    def jacobian(self, x: np.ndarray, r0: np.ndarray | None = None,
+                 assembly: str = "numba") -> sp.csc_matrix:
+        """dR/dx by coloured forward differences; the constraint row analytically.
+
+        ``assembly``: "numba" (one pass, :mod:`fvsolver.kernels.assemble`) or "numpy" (the
+        reference: COO, drop zeros, tocsc); the two give the same matrix, entry for entry.
+        """
         if r0 is None:
             r0 = self.residual(x)
+        if assembly == "numba":
+            return _jacobian_numba(self, x, r0)
         scale = self._scales(x)
         rows_all, cols_all, vals_all = [], [], []
         for members, rows, owners in self.pattern():
@@ -348,6 +358,47 @@ class FullProblem:
         y = self.centres(f["yl"], f["yr"])
         h = f["s"] - np.asarray(self.channel.b(y), dtype=float)
         return float((f["yr"] - f["yl"]) * np.sum(h) / self.ny)
+
+
+def _jacobian_numba(prob: FullProblem, x: np.ndarray, r0: np.ndarray) -> sp.csc_matrix:
+    """FullProblem.jacobian, the sparse matrix written by one numba pass (the same
+    differences as the NumPy assembly, the same matrix)."""
+    groups = prob.pattern()
+    crow = prob.row_slices()["c"].start
+    if prob.offsets["yl"][0] != prob.size - 2 or prob.offsets["yr"][0] != prob.size - 1:
+        raise AssertionError("y_l, y_r must be the last two unknowns")
+    layout = getattr(prob, "_csc_layout", None)
+    if layout is None:
+        layout = prob._csc_layout = coloured_layout(groups, prob.size, crow)
+    offsets, colptr, src, rows = layout
+    scale = prob._scales(x)
+    buf = np.empty(int(offsets[-1]))
+    g = 0
+    for members, grows, _ in groups:
+        if grows.size == 0:
+            continue
+        xp = x.copy()
+        xp[members] += 1e-7 * scale[members]
+        buf[offsets[g]:offsets[g + 1]] = (prob.residual(xp) - r0)[grows]
+        g += 1
+    dense = []
+    for name in ("yl", "yr"):
+        col = prob.offsets[name][0]
+        d = 1e-7 * scale[col]
+        xp = x.copy()
+        xp[col] += d
+        dense.append((prob.residual(xp) - r0) / d)
+    grad = prob.constraint_gradient(x)
+    cap = int(colptr[-1]) + 3 * prob.size
+    data = np.empty(cap)
+    indices = np.empty(cap, dtype=np.int32)
+    indptr = np.empty(prob.size + 1, dtype=np.int32)
+    nnz = assemble_csc(colptr, src, rows, buf, 1e-7 * scale, crow, grad, dense[0], dense[1],
+                       data, indices, indptr)
+    jac = sp.csc_matrix((data[:nnz].copy(), indices[:nnz].copy(), indptr),
+                        shape=(prob.size, prob.size))
+    jac.has_sorted_indices = True
+    return jac
 
 
 class HalfProblem:
@@ -523,6 +574,11 @@ class FullSolution:
         return float(self.state["yr"])
 
 
+#: the sparse direct back-end of the implicit steps (fvsolver.linear: "auto", "superlu",
+#: "pardiso")
+LINEAR_BACKEND = "auto"
+
+
 class _Linear:
     """Linear solves for the implicit steps: a fresh Jacobian and its sparse LU (direct), or
     GMRES on the exact (finite-difference) Jacobian action, preconditioned by the last LU
@@ -548,8 +604,8 @@ class _Linear:
     def _factor(self, dtau):
         a = (sp.diags(self.mass / dtau) - self.jac).tocsc()
         try:
-            self.lu = spla.splu(a)
-        except RuntimeError:  # exactly singular at this dtau: the step is rejected
+            self.lu = linear.factorize(a, LINEAR_BACKEND)
+        except linear.SingularMatrix:  # exactly singular at this dtau: the step is rejected
             self.lu = None
         self.dtau = dtau
         self.factorisations += 1

@@ -1,0 +1,93 @@
+"""Sparse direct back-ends (fvsolver.linear): the same answers as SuperLU, and the fallback."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from fvsolver import linear
+from fvsolver.asymptotic import solve_asymptotic
+from fvsolver.channel import Parabola
+from fvsolver.full import FullProblem, HalfProblem, initial_state
+from fvsolver.rheology import make_rheology
+
+from .conftest import GLASS_BEADS
+
+THETA = math.radians(29.0)
+
+
+@pytest.fixture(scope="module")
+def step_matrices():
+    """A = M/dtau - dR/dx of the reference scene (whole and half section), and b = R."""
+    rh = make_rheology({"mu1": GLASS_BEADS, "N1": 0.1, "N2": -0.1})
+    ich = rh.characteristic_inertial_number(THETA)
+    asym = solve_asymptotic(Parabola(), rh, THETA, 0.09, ich)
+    prob = FullProblem(Parabola(), rh, THETA, 0.09, 0.0, ich, 6, 12)
+    x = initial_state(prob, asym)
+    out = []
+    for p, xx in ((prob, x), (HalfProblem(prob), HalfProblem(prob).restrict(x))):
+        r = p.residual(xx)
+        for dtau in (1.0, 1e3):
+            out.append(((sp.diags(p.mass() / dtau) - p.jacobian(xx, r)).tocsc(), r))
+    return out
+
+
+def test_superlu_is_always_there_and_auto_names_an_available_backend():
+    avail = linear.available_backends()
+    assert "superlu" in avail
+    assert linear.resolve("auto") in avail
+    assert linear.resolve("auto") == next(b for b in linear.AUTO_ORDER if b in avail)
+    with pytest.raises(ValueError, match="back-end"):
+        linear.factorize(sp.identity(3, format="csc"), "umfpack")
+
+
+@pytest.mark.parametrize("backend", linear.available_backends())
+def test_each_backend_recovers_a_known_solution_of_a_project_jacobian(backend, step_matrices,
+                                                                      rng):
+    for a, _ in step_matrices:
+        x_true = rng.standard_normal(a.shape[0])
+        f = linear.factorize(a, backend)
+        assert f.backend == backend
+        x = f.solve(a @ x_true)
+        np.testing.assert_allclose(x, x_true, rtol=0, atol=1e-8 * np.max(np.abs(x_true)))
+
+
+@pytest.mark.parametrize("backend", linear.available_backends())
+def test_each_backend_solves_as_superlu_on_the_step(backend, step_matrices):
+    for a, b in step_matrices:
+        ref = linear.factorize(a, "superlu").solve(b)
+        x = linear.factorize(a, backend).solve(b)
+        np.testing.assert_allclose(x, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+        assert np.max(np.abs(a @ x - b)) <= 1e-9 * np.max(np.abs(b))
+
+
+def test_auto_falls_back_to_superlu_without_pypardiso(monkeypatch, step_matrices):
+    monkeypatch.setattr(linear, "_import_pypardiso", lambda: None)
+    assert linear.available_backends() == ["superlu"]
+    assert linear.resolve("auto") == "superlu"
+    a, b = step_matrices[0]
+    f = linear.factorize(a)
+    assert f.backend == "superlu"
+    np.testing.assert_allclose(a @ f.solve(b), b, rtol=0, atol=1e-10 * np.max(np.abs(b)))
+    with pytest.raises(ValueError, match="pypardiso"):
+        linear.factorize(a, "pardiso")
+
+
+def test_a_singular_matrix_raises_singular_matrix():
+    a = sp.csc_matrix(np.array([[1.0, 2.0], [2.0, 4.0]]))
+    with pytest.raises(linear.SingularMatrix):
+        linear.factorize(a, "superlu")
+    assert issubclass(linear.SingularMatrix, RuntimeError)
+
+
+@pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="needs pypardiso")
+def test_pardiso_on_a_singular_matrix_gives_no_step():
+    # PARDISO perturbs the zero pivot; the residual check sends the solve to SuperLU, which
+    # finds the matrix singular: NaN, as the pseudo-time loop reads a failed solve
+    a = sp.csc_matrix(np.array([[1.0, 2.0, 0.0], [2.0, 4.0, 0.0], [0.0, 0.0, 1.0]]))
+    try:
+        f = linear.factorize(a, "pardiso")
+    except linear.SingularMatrix:
+        return
+    assert np.all(np.isnan(f.solve(np.array([1.0, 0.0, 1.0]))))
