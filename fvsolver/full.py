@@ -129,10 +129,14 @@ class FullProblem:
         edges = np.empty(2)
         control = 0 if self.control == "flux" else 1
         area = 0.0 if self.area is None else float(self.area)
-        constraint = kfull.residual(
+        work = getattr(self, "_work", None)
+        if work is None:  # the kernel's work arrays, reused from call to call
+            work = self._work = (np.empty((kfull.WORK_PLANES, 2 * n + 1, 2 * ny + 1)),
+                                 np.empty((kfull.WORK_ROWS, 2 * ny + 1)))
+        constraint = kfull.residual_into(
             f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f,
             self.epsilon, self.tan_theta, self.fr2, *self.laws, self.I_char, self.delta,
-            self.has_n1, control, area, rx, ry, rz, rc, edges)
+            self.has_n1, control, area, rx, ry, rz, rc, edges, *work)
         if control == 0:
             constraint += 1.0 - self.flux_target
         if self.sources is not None:

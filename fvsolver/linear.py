@@ -7,8 +7,9 @@ Back-ends:
 - ``"pardiso"``: Intel MKL PARDISO through the optional package ``pypardiso`` (the extra
   ``fvsolver[fast]``; it pulls MKL, about 1 GB installed): nested-dissection ordering,
   weighted matching and scaling, pivot perturbation 1e-8 and up to two steps of iterative
-  refinement (:data:`PARDISO_IPARM`); each solve is checked (one product with A) and redone
-  by SuperLU when its relative residual exceeds :data:`PARDISO_CHECK_RTOL`.
+  refinement (:data:`PARDISO_IPARM`); each solve is checked (one product with A): above the
+  relative residual :data:`PARDISO_CHECK_RTOL` it is redone with more refinement steps,
+  then, if still above, by SuperLU.
 
 ``"auto"`` takes the first available of :data:`AUTO_ORDER` (measured in
 docs/linear-backends.md). A factorisation that finds the matrix exactly singular raises
@@ -95,9 +96,11 @@ class _SuperLU:
 #: 128 x 32 (docs/linear-backends.md); perturbation 1e-8 gives 7e-11 (2e-13 with up to 10
 #: refinement steps, but each solve then costs twice as much).
 PARDISO_IPARM = {0: 1, 1: 2, 7: 2, 9: 8, 10: 1, 12: 1}
-#: a PARDISO solve whose relative residual max|A x - b| / max|b| exceeds this is redone by
-#: SuperLU (and so is every later solve with that factorisation)
+#: a PARDISO solve whose relative residual max|A x - b| / max|b| exceeds this is redone
+#: with up to PARDISO_MORE_REFINEMENT refinement steps, then (still above) by SuperLU, and
+#: so is every later solve with that factorisation
 PARDISO_CHECK_RTOL = 1e-9
+PARDISO_MORE_REFINEMENT = 20
 
 _MKL_RT = []  # the path of mkl_rt found by the first solver (the look-up runs ldconfig)
 
@@ -135,6 +138,7 @@ class _Pardiso:
         self._a.sort_indices()
         self._csc = a
         self.fallback = None  # SuperLU, once a PARDISO solve failed the residual check
+        self.refined = False  # whether the solves needed PARDISO_MORE_REFINEMENT
         try:
             self._solver.factorize(self._a)
         except mod.pardiso_wrapper.PyPardisoError as exc:
@@ -143,12 +147,21 @@ class _Pardiso:
         except ValueError as exc:  # an empty row: singular
             raise SingularMatrix(str(exc)) from None
 
+    def _checked(self, b):
+        x = np.asarray(self._solver.solve(self._a, b))
+        scale = float(np.max(np.abs(b))) if b.size else 0.0
+        res = float(np.max(np.abs(self._a @ x - b))) if b.size else 0.0
+        return x, bool(np.all(np.isfinite(x)) and res <= PARDISO_CHECK_RTOL * scale)
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         if self.fallback is None:
-            x = np.asarray(self._solver.solve(self._a, b))
-            scale = float(np.max(np.abs(b))) if b.size else 0.0
-            res = float(np.max(np.abs(self._a @ x - b))) if b.size else 0.0
-            if np.all(np.isfinite(x)) and res <= PARDISO_CHECK_RTOL * scale:
+            x, ok = self._checked(b)
+            if not ok and self._solver.iparm[7] < PARDISO_MORE_REFINEMENT:
+                # more steps of iterative refinement on the same factors (kept from now on)
+                self._solver.iparm[7] = PARDISO_MORE_REFINEMENT
+                self.refined = True
+                x, ok = self._checked(b)
+            if ok:
                 return x
             self._release()
             try:

@@ -67,8 +67,13 @@ def time_backend(a, b, backend: str, repeats: int):
         x = f.solve(b)
         ts.append(time.perf_counter() - t)
     fill = getattr(f._impl, "fill", None)
+    note = ""
+    if getattr(f._impl, "fallback", None) is not None:
+        note = "solved by the SuperLU fallback"
+    elif getattr(f._impl, "refined", False):
+        note = f"{linear.PARDISO_MORE_REFINEMENT} refinement steps"
     del f
-    return statistics.median(tf), statistics.median(ts), fill, x
+    return statistics.median(tf), statistics.median(ts), fill, x, note
 
 
 def main():
@@ -86,7 +91,7 @@ def main():
             ref = None
             res = {}
             for be in ["superlu"] + [x for x in backends if x != "superlu"]:
-                tf, ts, fill, x = time_backend(a, b, be, args.repeats)
+                tf, ts, fill, x, note = time_backend(a, b, be, args.repeats)
                 if ref is None:
                     ref = x
                 rel = float(np.max(np.abs(a @ x - b)) / np.max(np.abs(b)))
@@ -95,7 +100,7 @@ def main():
                 rows.append(dict(grid=f"{ny} x {n}", domain="half" if half else "whole",
                                  size=a.shape[0], nnz=a.nnz, backend=be, factor=tf, solve=ts,
                                  fill=fill, speedup=res["superlu"][0] / tf,
-                                 residual=rel, diff=diff))
+                                 residual=rel, diff=diff, note=note))
                 print(rows[-1], flush=True)
     threads = {k: os.environ.get(k, "unset") for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")}
     lines = [
@@ -114,14 +119,15 @@ def main():
         "`residual` = max|A x - b| / max|b|; `diff` = max|x - x_SuperLU| / max|x_SuperLU|.",
         "",
         "| grid (ny x nsigma) | domain | unknowns | nnz(A) | back-end | factorise s | solve ms "
-        "| x SuperLU | nnz(L+U) | residual | diff |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| x SuperLU | nnz(L+U) | residual | diff | note |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         fill = "-" if r["fill"] is None else f"{r['fill']:,}"
         lines.append(f"| {r['grid']} | {r['domain']} | {r['size']} | {r['nnz']:,} | "
                      f"{r['backend']} | {r['factor']:.4f} | {1e3 * r['solve']:.2f} | "
-                     f"{r['speedup']:.2f} | {fill} | {r['residual']:.1e} | {r['diff']:.1e} |")
+                     f"{r['speedup']:.2f} | {fill} | {r['residual']:.1e} | {r['diff']:.1e} | "
+                     f"{r['note']} |")
     text = "\n".join(lines) + "\n"
     if args.out:
         Path(args.out).write_text(text)

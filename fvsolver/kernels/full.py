@@ -21,7 +21,7 @@ UY, UZ, VY, VZ, WY, WZ = 0, 1, 2, 3, 4, 5
 XX, YY, ZZ, XY, XZ, YZ = 0, 1, 2, 3, 4, 5
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY):
     n, ny = u.shape
     nk = 2 * n + 1
@@ -91,14 +91,14 @@ def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY):
             W[kk, jj] = 0.5 * (W[kk, jj - 1] + W[kk, jj + 1])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _zy(kk, jj, n, by_f, SY):
     """Slope z_y of the sigma line through lattice point (kk, jj)."""
     sg = kk / (2.0 * n)
     return (1.0 - sg) * by_f[jj] + sg * SY[jj]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _inertia(fr2, eps, V, W, G, cy, cz, kk, jj):
     """Fr^2 (eps v f_y + w f_z) at lattice point (kk, jj), f the field whose y- and
     z-derivatives are the gradient components cy, cz; zero (and skipped) when Fr = 0."""
@@ -107,7 +107,7 @@ def _inertia(fr2, eps, V, W, G, cy, cz, kk, jj):
     return fr2 * (eps * V[kk, jj] * G[cy, kk, jj] + W[kk, jj] * G[cz, kk, jj])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _d_sigma(F, kk, jj, nk, dsig):
     if kk == 0:
         return (F[1, jj] - F[0, jj]) / (0.5 * dsig)
@@ -116,7 +116,7 @@ def _d_sigma(F, kk, jj, nk, dsig):
     return (F[kk + 1, jj] - F[kk - 1, jj]) / dsig
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3, i_char,
                    delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT):
     """Fill the lattice fields, gradients G, strain rates D, stress SIG and inertial number."""
@@ -179,37 +179,59 @@ def lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3
                 SIG[c, kk, jj] = out[c]
 
 
-@njit(cache=True)
+#: lattice planes (2n+1, 2ny+1) of the residual's work array: U, V, W, P, G (6), D (6),
+#: SIG (6), INERT, SYYP, SZZP; and rows (2ny+1) of the small one: S, H, SY
+WORK_PLANES = 25
+WORK_ROWS = 3
+
+
+@njit(cache=True, error_model="numpy")
 def residual(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, p2, c3, p3,
              i_char, delta, has_n1, control, area, rx, ry, rz, rc, edges):
     """Fill rx (n, ny), ry (n, ny-1), rz (n, ny), rc (n, ny) and edges (2); return the
     constraint (flux - 1 for control 0, area - target for control 1).
 
     ``b_f``, ``by_f`` are b and b_y at the lattice columns y_J = y_l + L J/(2 ny). rc[0, 0] is
-    the continuity residual itself; the caller substitutes the constraint.
+    the continuity residual itself; the caller substitutes the constraint. Allocates its
+    work arrays; :func:`residual_into` takes them from the caller.
     """
+    n, ny = u.shape
+    work = np.empty((WORK_PLANES, 2 * n + 1, 2 * ny + 1))
+    small = np.empty((WORK_ROWS, 2 * ny + 1))
+    return residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2,
+                         p2, c3, p3, i_char, delta, has_n1, control, area, rx, ry, rz, rc,
+                         edges, work, small)
+
+
+@njit(cache=True, error_model="numpy")
+def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, p2, c3,
+                  p3, i_char, delta, has_n1, control, area, rx, ry, rz, rc, edges, work,
+                  small):
+    """:func:`residual` with its work arrays given: ``work`` (WORK_PLANES, 2n+1, 2ny+1) and
+    ``small`` (WORK_ROWS, 2ny+1), any contents (overwritten; reused from call to call)."""
     n, ny = u.shape
     nk = 2 * n + 1
     nj = 2 * ny + 1
     L = yr - yl
     dxi = 1.0 / ny
     dsig = 1.0 / n
-    U = np.empty((nk, nj))
-    V = np.empty((nk, nj))
-    W = np.empty((nk, nj))
-    P = np.empty((nk, nj))
-    S = np.empty(nj)
-    H = np.empty(nj)
-    SY = np.empty(nj)
-    G = np.zeros((6, nk, nj))
-    D = np.zeros((6, nk, nj))
-    SIG = np.zeros((6, nk, nj))
-    INERT = np.zeros((nk, nj))
+    U = work[0]
+    V = work[1]
+    W = work[2]
+    P = work[3]
+    G = work[4:10]
+    D = work[10:16]
+    SIG = work[16:22]
+    INERT = work[22]
+    SYYP = work[23]
+    SZZP = work[24]
+    work[4:] = 0.0  # G, D, SIG, INERT and the primed stresses start at zero
+    S = small[0]
+    H = small[1]
+    SY = small[2]
     lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3, i_char,
                    delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT)
     # primed normal stresses at the centres: sigma + P_h, P_h = (1 - sigma) h
-    SYYP = np.zeros((nk, nj))
-    SZZP = np.zeros((nk, nj))
     for k in range(n):
         kk = 2 * k + 1
         ph_f = 1.0 - kk / (2.0 * n)

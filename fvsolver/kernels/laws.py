@@ -26,7 +26,7 @@ BARKER_GRAY = 3
 SATURATING = 4
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def law_value(code, p, inertial):
     """Value of the law at the inertial number ``inertial`` (a float >= 0)."""
     if code == CONSTANT:
@@ -45,7 +45,7 @@ def law_value(code, p, inertial):
     return math.sqrt(p[4] / math.log(p[6] / inertial))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def law_derivative(code, p, inertial):
     """Derivative d(value)/dI of the law at ``inertial``."""
     if code == CONSTANT:
@@ -67,7 +67,7 @@ def law_derivative(code, p, inertial):
     return 0.5 * math.sqrt(p[4] / ell) / (inertial * ell)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def law_value_array(code, p, inertial, out):
     """Fill ``out`` with the law evaluated at every entry of ``inertial`` (any shape, flat)."""
     flat_in = inertial.ravel()

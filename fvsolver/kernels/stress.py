@@ -32,7 +32,7 @@ XX, YY, ZZ, XY, XZ, YZ = 0, 1, 2, 3, 4, 5
 I_CAP = 1e4
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stress(uy, uz, vy, vz, wy, wz, eps, adv, p, c1, p1, c2, p2, c3, p3, i_char, delta, out):
     """Fill ``out[6]`` with sigma; ``adv[6]`` is (u.grad)D; (c, p) pairs are mu1, N1, N2.
 
