@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from fvsolver.asymptotic import solve_asymptotic
 from fvsolver.channel import Polynomial
@@ -13,15 +14,19 @@ from fvsolver.rheology import make_rheology
 from .conftest import GLASS_BEADS
 
 
-def test_residual_into_with_dirty_work_arrays_is_the_fresh_residual(rng):
-    rh = make_rheology({"mu1": GLASS_BEADS, "N1": {"law": "linear", "a": 0.08, "b": 0.02},
-                        "N2": -0.1})
+@pytest.mark.parametrize("n1, froude, control", [
+    ({"law": "linear", "a": 0.08, "b": 0.02}, 1.5, 0), (0.0, 0.0, 1)])
+def test_residual_into_with_dirty_work_arrays_is_the_fresh_residual(rng, n1, froude, control):
+    # the kernel does not zero its work arrays: every entry it reads, it wrote first (here
+    # NaN-filled work arrays would show otherwise), with every term on and with N1 = Fr = 0
+    rh = make_rheology({"mu1": GLASS_BEADS, "N1": n1, "N2": -0.1})
     theta = math.radians(29.0)
     ich = rh.characteristic_inertial_number(theta)
     channel = Polynomial([0.0, 0.3, 4.0, 1.0])
     asym = solve_asymptotic(channel, rh, theta, 0.1, ich)
     n, ny = 5, 7
-    prob = FullProblem(channel, rh, theta, 0.1, 1.5, ich, n, ny, delta=1e-3)
+    prob = FullProblem(channel, rh, theta, 0.1, froude, ich, n, ny, delta=1e-3,
+                       control="area" if control else "flux", area=0.3 if control else None)
     x0 = initial_state(prob, asym)
     work = np.full((kfull.WORK_PLANES, 2 * n + 1, 2 * ny + 1), np.nan)
     small = np.full((kfull.WORK_ROWS, 2 * ny + 1), np.nan)
@@ -36,7 +41,7 @@ def test_residual_into_with_dirty_work_arrays_is_the_fresh_residual(rng):
             edges = np.empty(2)
             args = (f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f,
                     prob.epsilon, prob.tan_theta, prob.fr2, *prob.laws, prob.I_char,
-                    prob.delta, prob.has_n1, 0, 0.0, rx, ry, rz, rc, edges)
+                    prob.delta, prob.has_n1, control, 0.3, rx, ry, rz, rc, edges)
             q = kfull.residual_into(*args, work, small) if into else kfull.residual(*args)
             outs.append((q, rx, ry, rz, rc, edges))
         assert outs[0][0] == outs[1][0]

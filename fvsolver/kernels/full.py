@@ -225,7 +225,7 @@ def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1,
     INERT = work[22]
     SYYP = work[23]
     SZZP = work[24]
-    work[4:] = 0.0  # G, D, SIG, INERT and the primed stresses start at zero
+    # no zeroing: every entry read is written first (tests/test_kernel_work.py: NaN-filled work)
     S = small[0]
     H = small[1]
     SY = small[2]
