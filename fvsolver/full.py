@@ -364,6 +364,10 @@ class FullProblem:
         return float((f["yr"] - f["yl"]) * np.sum(h) / self.ny)
 
 
+#: the CSC layout of the coloured entries by grid size (nsigma, ny), the last 8 grids
+_CSC_LAYOUTS: dict = {}
+
+
 def _jacobian_numba(prob: FullProblem, x: np.ndarray, r0: np.ndarray) -> sp.csc_matrix:
     """FullProblem.jacobian, the sparse matrix written by one numba pass (the same
     differences as the NumPy assembly, the same matrix)."""
@@ -371,9 +375,12 @@ def _jacobian_numba(prob: FullProblem, x: np.ndarray, r0: np.ndarray) -> sp.csc_
     crow = prob.row_slices()["c"].start
     if prob.offsets["yl"][0] != prob.size - 2 or prob.offsets["yr"][0] != prob.size - 1:
         raise AssertionError("y_l, y_r must be the last two unknowns")
-    layout = getattr(prob, "_csc_layout", None)
+    key = (prob.nsigma, prob.ny)  # the colouring depends on the grid size only
+    layout = _CSC_LAYOUTS.get(key)
     if layout is None:
-        layout = prob._csc_layout = coloured_layout(groups, prob.size, crow)
+        if len(_CSC_LAYOUTS) >= 8:
+            _CSC_LAYOUTS.pop(next(iter(_CSC_LAYOUTS)))
+        layout = _CSC_LAYOUTS[key] = coloured_layout(groups, prob.size, crow)
     offsets, colptr, src, rows = layout
     scale = prob._scales(x)
     buf = np.empty(int(offsets[-1]))

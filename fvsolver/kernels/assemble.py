@@ -36,13 +36,13 @@ def coloured_layout(groups, size: int, crow: int):
     flat = np.arange(r.size, dtype=np.int64)
     keep = r != crow
     r, c, flat = r[keep], c[keep], flat[keep]
-    order = np.lexsort((r, c))
-    r, c, flat = r[order], c[order], flat[order]
-    if r.size > 1 and np.any((np.diff(c) == 0) & (np.diff(r) == 0)):
+    key = c * size + r
+    order = np.argsort(key)
+    key, r, flat = key[order], r[order], flat[order]
+    if key.size > 1 and np.any(np.diff(key) == 0):
         raise ValueError("two colour groups determine the same Jacobian entry")
     colptr = np.zeros(size + 1, dtype=np.int64)
-    np.add.at(colptr, c + 1, 1)
-    np.cumsum(colptr, out=colptr)
+    np.cumsum(np.bincount(key // size, minlength=size), out=colptr[1:])
     return offsets, colptr, flat, r.astype(np.int32)
 
 
