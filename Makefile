@@ -12,6 +12,8 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	# the optional PARDISO back-end (fvsolver[fast], MKL): tested where it installs
+	$(BIN)/python -m pip install --quiet 'pypardiso>=0.4.7' || echo "pypardiso unavailable: SuperLU only"
 	touch $@
 
 run: $(STAMP)

@@ -243,7 +243,7 @@ BAD = [
     ("area without value", _replace('method = "asymptotic"',
      'method = "asymptotic"\ncontrol = "area"'), "solver.area", "needs"),
     ("method", _replace('method = "asymptotic"', 'method = "exact"'), "solver.method",
-     "one of 'full', 'asymptotic'"),
+     "one of 'full', 'projection', 'auto', 'asymptotic'"),
     ("figures type", _replace("figures = false", "figures = 1"), "output.figures",
      "true or false"),
     ("froude in dimensional", _replace("epsilon = 0.09", "flux_kg_s = 0.085\n"

@@ -24,3 +24,30 @@ def test_an_unknown_setting_lists_the_allowed_ones():
 def test_out_of_range_settings_are_refused(bad):
     with pytest.raises(InputError):
         SolverSettings(**bad)
+
+
+def test_projection_runs_the_full_solver_with_the_multigrid_linear_solver(tmp_path):
+    """[solver] method = "projection" is the full solver whose implicit steps are solved by
+    multigrid-preconditioned GMRES; it reaches the coupled (LU) solution."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from fvsolver.io.case import load_case
+    from fvsolver.solvers.full import solve_full
+
+    root = Path(__file__).resolve().parents[1] / "cases" / "parabola-29deg"
+    sets = ["grid.ny=16", "grid.nsigma=4", "solver.tolerance=1e-11"]
+    proj = load_case(root, sets + ["solver.method=projection"])
+    lu = load_case(root, sets + ["solver.linear=superlu"])
+    assert proj.method == "full" and proj.solver_settings().linear == "multigrid"
+    args = (proj.channel, proj.rheology, proj.theta, proj.epsilon, proj.froude)
+    a = solve_full(*args, ny=16, nsigma=4, I_char=proj.I_char, settings=proj.solver_settings())
+    b = solve_full(*args, ny=16, nsigma=4, I_char=lu.I_char, settings=lu.solver_settings())
+    assert "half_domain" not in a.counts  # the multigrid solves the whole domain
+    assert np.max(np.abs(a.x - b.x)) <= 1e-8 * np.max(np.abs(b.x))
+
+
+def test_an_unknown_linear_solver_is_refused():
+    with pytest.raises(InputError, match="linear solver 'umfpack'.*allowed"):
+        SolverSettings(linear="umfpack")

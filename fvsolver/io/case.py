@@ -38,6 +38,10 @@ CASE_FILE = "case.toml"
 DICT_CASE = "<dict>"
 
 
+#: the [solver] methods that run the full solver
+FULL_METHODS = ("full", "projection", "auto")
+
+
 @dataclass
 class Case:
     """A validated case, with everything derived that a solver needs."""
@@ -74,7 +78,10 @@ class Case:
 
     @property
     def method(self) -> str:
-        return self.settings.solver.method
+        """"full" (the full solver, whichever linear solver: [solver] method = "full",
+        "projection" or "auto") or "asymptotic"."""
+        m = self.settings.solver.method
+        return "full" if m in FULL_METHODS else m
 
     @property
     def ny(self) -> int:
@@ -96,8 +103,10 @@ class Case:
         from fvsolver.solvers.full.settings import SolverSettings
 
         s = self.settings.solver
+        linear = "multigrid" if s.method == "projection" else s.linear
         return SolverSettings(tol=s.tolerance, max_iter=s.max_iterations,
-                              delta=s.regularisation, control=s.control, area=s.area)
+                              delta=s.regularisation, control=s.control, area=s.area,
+                              linear=linear)
 
     def admissibility(self):
         """The laws' admissibility for the full problem (:mod:`fvsolver.model.wellposed`),
@@ -321,7 +330,7 @@ def _check_resources(resolved: dict) -> None:
     from fvsolver.io.resources import memory_problem
 
     ny, nsigma = resolved["grid"]["ny"], resolved["grid"]["nsigma"]
-    full = (resolved["solver"]["method"] == "full"
+    full = (resolved["solver"]["method"] in FULL_METHODS
             and resolved["channel"]["shape"] != "flat")
     why = memory_problem(ny, nsigma, full)
     if why:

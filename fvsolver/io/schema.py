@@ -79,7 +79,10 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         "nsigma": Spec("int", 32, lo=2, lo_open=False, hi=MAX_NSIGMA, hi_open=False),
     },
     "solver": {
-        "method": Spec("str", "full", choices=("full", "asymptotic")),
+        "method": Spec("str", "full", choices=("full", "projection", "auto", "asymptotic"),
+                       doc="full: the coupled full solver; projection: the same equations, "
+                           "each implicit step by multigrid-preconditioned GMRES (linear = "
+                           "multigrid); auto: full with the benchmarked defaults"),
         "tolerance": Spec("float", 1e-8, lo=0.0),
         "max_iterations": Spec("int", 200000, lo=1, lo_open=False),
         "max_wall_time_s": Spec("float", 86400.0, lo=0.0,
@@ -92,6 +95,10 @@ SCHEMA: dict[str, dict[str, Spec]] = {
                                   "(exit 2) or only warn (full solver)"),
         "control": Spec("str", "flux", choices=("flux", "area")),
         "area": Spec("float", lo=0.0),
+        "linear": Spec("str", "auto", choices=("auto", "superlu", "pardiso", "multigrid"),
+                       doc="the implicit steps' linear solver: sparse LU (auto: PARDISO if "
+                           "pypardiso is installed, else SuperLU) or multigrid-preconditioned "
+                           "GMRES"),
     },
     "output": {
         "figures": Spec("bool", True),

@@ -103,6 +103,7 @@ class SolverTable:
     admissibility: str
     control: str
     area: float | None = None
+    linear: str = "auto"
 
 
 @dataclass(frozen=True)

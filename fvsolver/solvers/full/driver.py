@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
@@ -11,7 +12,9 @@ from fvsolver.errors import InputError, SolverError
 from fvsolver.model.channel import Channel
 from fvsolver.model.rheology import Rheology
 from fvsolver.model.wellposed import static_zones_expected, threshold_margin
+from fvsolver.solvers import direct
 from fvsolver.solvers.full.continuation import Stage, solve_continued, solve_level
+from fvsolver.solvers.full.linear import Linear
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.settings import SolverSettings
 from fvsolver.solvers.full.starts import grid_sequence, initial_state, next_dtau, prolong
@@ -21,6 +24,20 @@ from fvsolver.solvers.full.stepping import FullSolution, Monitor, SolverStopped,
 LADDER_START = 1e-3
 #: after a failure, the ladder is tried for yield laws at most this far above the threshold
 LADDER_RETRY_MARGIN = 0.25
+
+
+def linear_solver(name: str):
+    """The factory ``linear(prob, mass)`` of the implicit steps' linear solver ``name`` (a
+    SolverSettings.linear); an unavailable back-end is an InputError that says how to get it."""
+    if name == "multigrid":
+        from fvsolver.solvers.full.projection import MultigridLinear
+
+        return MultigridLinear
+    try:
+        backend = direct.resolve(name)
+    except ValueError as exc:
+        raise InputError(str(exc), key="solver.linear") from None
+    return functools.partial(Linear, backend=backend)
 
 
 def regularisation_ladder(delta: float) -> list[float]:
@@ -161,7 +178,10 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
         I_char = rheology.characteristic_inertial_number(theta)
     asym = solve_asymptotic(channel, rheology, theta, epsilon, I_char)
     if symmetry is None:
-        symmetry = bool(channel.symmetric)
+        symmetry = bool(channel.symmetric) and s.linear != "multigrid"
+    elif symmetry and s.linear == "multigrid":
+        raise InputError("linear = 'multigrid' solves the whole domain: it cannot be combined "
+                         "with symmetry = True", key="solver.linear")
 
     def problem(nyy, nn, eps=epsilon, fr=froude, a="target"):
         if a == "target":
@@ -181,7 +201,8 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
     levels = grid_sequence(ny, nsigma) if (sequence and x0 is None) else [(ny, nsigma)]
     coarse_steps = []
     coarse_failed = []
-    kw = dict(tol=s.tol, max_iter=s.max_iter, krylov=s.krylov, monitor=monitor)
+    kw = dict(tol=s.tol, max_iter=s.max_iter, krylov=s.krylov, monitor=monitor,
+              linear=linear_solver(s.linear))
     arc = dict(arclength=s.arclength)
     continued = []
     target = (epsilon, froude, area if control == "area" else None)

@@ -1,4 +1,5 @@
-"""Linear solves of the implicit pseudo-time steps."""
+"""Linear solves of the implicit pseudo-time steps: sparse LU (a back-end of
+:mod:`fvsolver.solvers.direct`) and GMRES preconditioned by it."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from fvsolver.solvers import direct
 from fvsolver.solvers.full.problem import FullProblem
 
 
@@ -14,11 +16,12 @@ class Linear:
     GMRES on the exact (finite-difference) Jacobian action, preconditioned by the last LU
     (Jacobian-free Newton-Krylov, Knoll & Keyes 2004). The LU is rebuilt only when GMRES
     ends above the relative residual ``accept`` after ``max_krylov`` iterations, or a step
-    is rejected."""
+    is rejected. ``backend``: the sparse direct back-end (:mod:`fvsolver.solvers.direct`:
+    "auto", "superlu", "pardiso")."""
 
     def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 30,
-                 rtol: float = 1e-4, accept: float = 0.1):
-        self.prob, self.mass = prob, mass
+                 rtol: float = 1e-4, accept: float = 0.1, backend: str = "auto"):
+        self.prob, self.mass, self.backend = prob, mass, backend
         self.max_krylov, self.rtol, self.accept = max_krylov, rtol, accept
         self.jac = self.lu = None
         self.dtau = None
@@ -34,8 +37,8 @@ class Linear:
     def _factor(self, dtau):
         a = (sp.diags(self.mass / dtau) - self.jac).tocsc()
         try:
-            self.lu = spla.splu(a)
-        except RuntimeError:  # exactly singular at this dtau: the step is rejected
+            self.lu = direct.factorize(a, self.backend)
+        except direct.SingularMatrix:  # exactly singular at this dtau: the step is rejected
             self.lu = None
         self.dtau = dtau
         self.factorisations += 1

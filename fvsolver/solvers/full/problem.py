@@ -17,6 +17,7 @@ import scipy.sparse as sp
 from fvsolver.asymptotic.solution import Grid
 from fvsolver.errors import InputError
 from fvsolver.kernels import full as kfull
+from fvsolver.kernels.assemble import assemble_csc, coloured_layout
 from fvsolver.model.channel import Channel
 from fvsolver.model.rheology import Rheology
 
@@ -113,10 +114,14 @@ class FullProblem:
         edges = np.empty(2)
         control = 0 if self.control == "flux" else 1
         area = 0.0 if self.area is None else float(self.area)
-        constraint = kfull.residual(
+        work = getattr(self, "_work", None)
+        if work is None:  # the kernel's work arrays, reused from call to call
+            work = self._work = (np.empty((kfull.WORK_PLANES, 2 * n + 1, 2 * ny + 1)),
+                                 np.empty((kfull.WORK_ROWS, 2 * ny + 1)))
+        constraint = kfull.residual_into(
             f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f,
             self.epsilon, self.tan_theta, self.fr2, *self.laws, self.I_char, self.delta,
-            self.has_n1, control, area, rx, ry, rz, rc, edges)
+            self.has_n1, control, area, rx, ry, rz, rc, edges, *work)
         if control == 0:
             constraint += 1.0 - self.flux_target
         if self.sources is not None:
@@ -210,10 +215,17 @@ class FullProblem:
         self._pattern = groups
         return groups
 
-    def jacobian(self, x: np.ndarray, r0: np.ndarray | None = None) -> sp.csc_matrix:
-        """dR/dx by coloured forward differences; the constraint row analytically."""
+    def jacobian(self, x: np.ndarray, r0: np.ndarray | None = None,
+                 assembly: str = "numba") -> sp.csc_matrix:
+        """dR/dx by coloured forward differences; the constraint row analytically.
+
+        ``assembly``: "numba" (one pass, :mod:`fvsolver.kernels.assemble`) or "numpy" (the
+        reference: COO, drop zeros, tocsc); the two give the same matrix, entry for entry.
+        """
         if r0 is None:
             r0 = self.residual(x)
+        if assembly == "numba":
+            return _jacobian_numba(self, x, r0)
         scale = self.scales(x)
         rows_all, cols_all, vals_all = [], [], []
         for members, rows, owners in self.pattern():
@@ -335,3 +347,51 @@ class FullProblem:
         y = self.centres(f["yl"], f["yr"])
         h = f["s"] - np.asarray(self.channel.b(y), dtype=float)
         return float((f["yr"] - f["yl"]) * np.sum(h) / self.ny)
+
+
+#: the CSC layout of the coloured entries by grid size (nsigma, ny), the last 8 grids
+_CSC_LAYOUTS: dict = {}
+
+
+def _jacobian_numba(prob: FullProblem, x: np.ndarray, r0: np.ndarray) -> sp.csc_matrix:
+    """FullProblem.jacobian, the sparse matrix written by one numba pass (the same
+    differences as the NumPy assembly, the same matrix)."""
+    groups = prob.pattern()
+    crow = prob.row_slices()["c"].start
+    if prob.offsets["yl"][0] != prob.size - 2 or prob.offsets["yr"][0] != prob.size - 1:
+        raise AssertionError("y_l, y_r must be the last two unknowns")
+    key = (prob.nsigma, prob.ny)  # the colouring depends on the grid size only
+    layout = _CSC_LAYOUTS.get(key)
+    if layout is None:
+        if len(_CSC_LAYOUTS) >= 8:
+            _CSC_LAYOUTS.pop(next(iter(_CSC_LAYOUTS)))
+        layout = _CSC_LAYOUTS[key] = coloured_layout(groups, prob.size, crow)
+    offsets, colptr, src, rows = layout
+    scale = prob.scales(x)
+    buf = np.empty(int(offsets[-1]))
+    g = 0
+    for members, grows, _ in groups:
+        if grows.size == 0:
+            continue
+        xp = x.copy()
+        xp[members] += 1e-7 * scale[members]
+        buf[offsets[g]:offsets[g + 1]] = (prob.residual(xp) - r0)[grows]
+        g += 1
+    dense = []
+    for name in ("yl", "yr"):
+        col = prob.offsets[name][0]
+        d = 1e-7 * scale[col]
+        xp = x.copy()
+        xp[col] += d
+        dense.append((prob.residual(xp) - r0) / d)
+    grad = prob.constraint_gradient(x)
+    cap = int(colptr[-1]) + 3 * prob.size
+    data = np.empty(cap)
+    indices = np.empty(cap, dtype=np.int32)
+    indptr = np.empty(prob.size + 1, dtype=np.int32)
+    nnz = assemble_csc(colptr, src, rows, buf, 1e-7 * scale, crow, grad, dense[0], dense[1],
+                       data, indices, indptr)
+    jac = sp.csc_matrix((data[:nnz].copy(), indices[:nnz].copy(), indptr),
+                        shape=(prob.size, prob.size))
+    jac.has_sorted_indices = True
+    return jac

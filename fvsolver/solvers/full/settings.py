@@ -7,6 +7,9 @@ from dataclasses import dataclass
 
 from fvsolver.errors import InputError
 
+#: the linear solvers of the implicit steps
+LINEAR_SOLVERS = ("auto", "superlu", "pardiso", "multigrid")
+
 
 @dataclass(frozen=True)
 class SolverSettings:
@@ -22,7 +25,10 @@ class SolverSettings:
     zones are expected); ``continuation``: natural continuation from an easy point when a
     direct solve fails; ``arclength``: a natural continuation that stalls on the final grid
     goes on by pseudo-arclength continuation (round turning points, or a statement of where the
-    branch folds).
+    branch folds); ``linear``: how each implicit step is solved: a sparse LU by a back-end of
+    :mod:`fvsolver.solvers.direct` ("auto": PARDISO where the optional pypardiso is installed,
+    else SuperLU; "superlu"; "pardiso"), or "multigrid" (GMRES preconditioned by a column-block
+    multigrid, :mod:`fvsolver.solvers.full.projection`; the whole domain).
     """
 
     tol: float = 1e-8
@@ -37,11 +43,15 @@ class SolverSettings:
     ladder: bool | None = None
     continuation: bool = True
     arclength: bool = True
+    linear: str = "auto"
 
     def __post_init__(self):
         if self.control not in ("flux", "area"):
             raise InputError(f"control {self.control!r}; allowed: 'flux', 'area'",
                              key="solver.control")
+        if self.linear not in LINEAR_SOLVERS:
+            raise InputError(f"linear solver {self.linear!r}; allowed: "
+                             f"{', '.join(LINEAR_SOLVERS)}", key="solver.linear")
         if not (self.tol > 0 and self.max_iter >= 1 and self.dtau0 > 0 and self.delta >= 0):
             raise InputError(f"solver settings out of range: tol {self.tol!r} (> 0), max_iter "
                              f"{self.max_iter!r} (>= 1), dtau0 {self.dtau0!r} (> 0), delta "
