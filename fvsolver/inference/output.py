@@ -87,7 +87,9 @@ def _savefig(fig, path: Path) -> Path:
 
 def figure_profile(path: Path, profile: Profile, est: Estimate, rec: dict) -> Path:
     """Paper figure 9: (a) profiles with the fits, (b) gradients, (c) r(y) with S/B."""
-    from fvsolver.io.figures import BASE, SURFACE, plt
+    from fvsolver.io.figures import BASE, SURFACE, pyplot
+
+    plt = pyplot()
 
     y, s, b = profile.y, profile.s, profile.b
     g = pointwise_gradients(y, s, b, est)
@@ -149,7 +151,9 @@ def figure_profile(path: Path, profile: Profile, est: Estimate, rec: dict) -> Pa
 
 def figure_summary(path: Path, records: list[dict]) -> Path:
     """Paper figure 10: mu1 and N2 against I with +/- 1 sigma error bars."""
-    from fvsolver.io.figures import plt
+    from fvsolver.io.figures import pyplot
+
+    plt = pyplot()
 
     def col(key):
         return np.array([np.nan if r.get(key) is None else r[key] for r in records], float)

@@ -5,13 +5,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from fvsolver.io.atomic import atomic_write
 
-from fvsolver.io.atomic import atomic_write  # noqa: E402
+
+def pyplot():
+    """matplotlib.pyplot with the Agg back-end, imported on first use: a run without figures
+    never loads matplotlib (0.3 s)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
 
 SURFACE = dict(color="tab:red", lw=1.5)
 BASE = dict(color="saddlebrown", lw=1.5)
@@ -19,6 +27,7 @@ BASE = dict(color="saddlebrown", lw=1.5)
 
 def save(fig, path: Path) -> Path:
     """Save a PNG atomically (temporary file, then rename) and close the figure."""
+    plt = pyplot()
     try:
         return atomic_write(path, lambda fh: fig.savefig(fh, dpi=130, format="png"),
                             binary=True)
@@ -32,6 +41,7 @@ def _lines(ax, y, b, s):
 
 
 def _field(ax, y, z, f, cmap="viridis", symmetric=False, label=""):
+    plt = pyplot()
     kw = {}
     if symmetric:
         lim = float(np.max(np.abs(f))) or 1.0
@@ -82,6 +92,7 @@ def _stream(ax, y, z, psi, scale: float | None = None, sense: bool = True) -> fl
 
 def figure_base_flow(path: Path, y, z, b, s, u, title: str = "") -> Path:
     """Paper figure 3: u0 on the section, surface velocity on top, profiles on the left."""
+    plt = pyplot()
     fig = plt.figure(figsize=(9, 5.5), layout="constrained")
     gs = fig.add_gridspec(2, 2, width_ratios=[1, 4], height_ratios=[1, 2.5])
     ax = fig.add_subplot(gs[1, 1])
@@ -112,6 +123,7 @@ def figure_base_flow(path: Path, y, z, b, s, u, title: str = "") -> Path:
 def figure_secondary_flow(path: Path, y, z, b, s, v, w, psi, labels=("v", "w"),
                           title: str = "") -> Path:
     """Paper figure 4: cross-stream and normal velocities with streamlines of psi."""
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 6.8), sharex=True, layout="constrained")
     for ax, f, lab, tag in zip(axes, (v, w), labels, "ab"):
         _field(ax, y, z, f, cmap="RdBu_r", symmetric=True, label=lab)
@@ -157,6 +169,7 @@ def figure_full_vs_asymptotic(path: Path, full: tuple, asym: tuple, eps: float,
     w = eps^2 w2 for the asymptotic solution, so the two columns compare directly) and
     optionally psi = int_b^z v dz' of that v (eps times the asymptotic file's psi).
     """
+    plt = pyplot()
     rows = (("p", r"$\tilde p$", "viridis", False), ("u", r"$\tilde u$", "viridis", False),
             ("v", r"$\tilde v$", "RdBu_r", True), ("w", r"$\tilde w$", "RdBu_r", True))
     psis = [f[4]["psi"] if "psi" in f[4] else streamfunction(f[1], f[4]["v"])

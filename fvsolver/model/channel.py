@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import make_smoothing_spline
 from scipy.optimize import brentq, minimize_scalar
 
 from fvsolver.errors import InputError
@@ -248,6 +247,8 @@ class Table(Channel):
         self._ly = 0.5 * (y[-1] - y[0])
         self._b0 = float(np.min(b))
         self._lb = float(np.ptp(b)) or 1.0
+        from scipy.interpolate import make_smoothing_spline  # measured sections only
+
         spline = make_smoothing_spline((y - self._y0) / self._ly, (b - self._b0) / self._lb,
                                        lam=smoothing)
         self._s0, self._s1, self._s2 = spline, spline.derivative(1), spline.derivative(2)
