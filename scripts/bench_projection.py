@@ -6,11 +6,14 @@ against the grid size.
                                                     [--case cases/parabola-29deg]
                                                     [--methods coupled,projection,block]
     PYTHONPATH=. python scripts/bench_projection.py --iterations [--grids 16x4,...]
+    PYTHONPATH=. python scripts/bench_projection.py --surface [--grids 16x4,...]
 
 ``--iterations``: right-preconditioned GMRES iterations (true residual, 1e-8, random
 right-hand side) on the assembled step matrix at the converged state, dtau = 1 and 1e12, for
 every preconditioner kind of fvsolver.solvers.full.block_preconditioner and the column
-multigrid of projection.py.
+multigrid of projection.py. ``--surface``: the same at dtau = 1e12 for LSC with the surface
+coarse space (docs/projection.md section 5). ``--methods`` may name ``block-surface`` (LSC
+with the surface coarse space, 16 colours).
 
 Each (method, grid) runs in its own process (peak resident memory from getrusage), on the
 same discrete problem from the same start (the asymptotic solution sampled on that grid, no
@@ -51,6 +54,11 @@ def one(case_dir, ny, n, method, out):
         from fvsolver.solvers.full.block_preconditioner import solve_block
         sol, lin = solve_block(prob, x0, tol=1e-8, max_iter=100)
         inner, builds = lin.krylov_iterations, lin.factorisations
+    elif method == "block-surface":
+        from fvsolver.solvers.full.block_preconditioner import solve_block
+        opts = dict(kind="lsc", coarse=dict(colours=16))
+        sol, lin = solve_block(prob, x0, tol=1e-8, max_iter=100, linear_options=opts)
+        inner, builds = lin.krylov_iterations, lin.factorisations
     else:
         sol, rep = solve_projection(prob, x0, tol=1e-8, max_iter=100)
         inner, builds = rep.inner_iterations, rep.preconditioners
@@ -68,10 +76,11 @@ def main():
     ap.add_argument("--case", default="cases/parabola-29deg")
     ap.add_argument("--methods", default="coupled,projection,block")
     ap.add_argument("--iterations", action="store_true")
+    ap.add_argument("--surface", action="store_true")
     ap.add_argument("--one", nargs=5, help=argparse.SUPPRESS)
     a = ap.parse_args()
-    if a.iterations:
-        iterations(a.case, a.grids)
+    if a.iterations or a.surface:
+        iterations(a.case, a.grids, SURFACE if a.surface else None)
         return
     if a.one:
         case_dir, ny, n, method, out = a.one
@@ -110,7 +119,24 @@ def main():
                       flush=True)
 
 
-def iterations(case_dir, grids):
+#: --surface: LSC with the surface coarse space of surface_coarse.py (docs/projection.md
+#: section 5); name: (kind, coarse options)
+EXACT = dict(response="exact", prolong="exact")
+SURFACE = {
+    "lsc-exact": ("lsc-exact", None),
+    "+1 mode exact": ("lsc-exact", dict(EXACT, colours=None, modes_=("hydrostatic",),
+                                        tests_=("sum",))),
+    "+2 modes exact": ("lsc-exact", dict(EXACT, colours=None, modes_=("s", "p"),
+                                         tests_=("sum", "moment"))),
+    "+3 modes exact": ("lsc-exact", dict(EXACT, colours=None)),
+    "+3 stored Phi, c=8": ("lsc-exact", dict(EXACT, colours=8, prolong=None)),
+    "+3 probed A_c, c=8": ("lsc-exact", dict(EXACT, colours=8)),
+    "+3 probed A_c, c=16": ("lsc-exact", dict(EXACT, colours=16)),
+    "lsc +3, c=16, MG": ("lsc", dict(colours=16)),
+}
+
+
+def iterations(case_dir, grids, surface=None):
     import scipy.sparse as sp
 
     from fvsolver.asymptotic.solution import solve_asymptotic
@@ -119,8 +145,9 @@ def iterations(case_dir, grids):
     from fvsolver.solvers.full.block_preconditioner import BlockPreconditioner, krylov_iterations
     from fvsolver.solvers.full.projection import ColumnMultigrid
 
-    kinds = ["simple-exact", "lsc-exact", "simple", "lsc", "coupled", "column-mg"]
-    print("| grid | dtau | " + " | ".join(kinds) + " | stored entries / unknown (coupled) |")
+    kinds = (list(surface) if surface else
+             ["simple-exact", "lsc-exact", "simple", "lsc", "coupled", "column-mg"])
+    print("| grid | dtau | " + " | ".join(kinds) + " | stored entries / unknown (last) |")
     print("| --- | --- | " + " | ".join("---" for _ in kinds) + " | --- |")
     case = load_case(case_dir)
     asym = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
@@ -130,14 +157,18 @@ def iterations(case_dir, grids):
                            case.I_char, n, ny)
         x = pseudo_time(prob, initial_state(prob, asym), tol=1e-9, max_iter=100).x
         jac = prob.jacobian(x)
-        for dtau in (1.0, 1e12):
+        for dtau in ((1e12,) if surface else (1.0, 1e12)):
             A = (sp.diags(prob.mass() / dtau) - jac).tocsr()
             b = np.random.default_rng(0).standard_normal(A.shape[0])
             cells = []
             for kind in kinds:
-                m = (ColumnMultigrid(A, n, ny) if kind == "column-mg"
-                     else BlockPreconditioner(A, n, ny, kind=kind))
-                if kind == "coupled":
+                if surface:
+                    m = BlockPreconditioner(A, n, ny, kind=surface[kind][0],
+                                            coarse=surface[kind][1])
+                else:
+                    m = (ColumnMultigrid(A, n, ny) if kind == "column-mg"
+                         else BlockPreconditioner(A, n, ny, kind=kind))
+                if kind in ("coupled", "lsc +3, c=16, MG"):
                     per = m.nnz / A.shape[0]
                 k, res = krylov_iterations(A, b, m)
                 cells.append(f"{k}" + ("" if res <= 1e-6 else f" ({res:.0e})"))

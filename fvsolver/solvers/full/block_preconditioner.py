@@ -31,6 +31,7 @@ import scipy.sparse.linalg as spla
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.projection import MultigridLinear
 from fvsolver.solvers.full.stepping import pseudo_time
+from fvsolver.solvers.full.surface_coarse import SurfaceCoarse
 
 
 # ---- layout ---------------------------------------------------------------------------------
@@ -211,7 +212,7 @@ class BlockPreconditioner:
       the quality of the Schur approximation alone (diagnostics, not O(N)).
     """
 
-    def __init__(self, A, n, ny, kind="coupled", colours=6, pre=1, post=1):
+    def __init__(self, A, n, ny, kind="coupled", colours=6, pre=1, post=1, coarse=None):
         A = sp.csr_matrix(A)
         self.kind = kind
         V, Q, Mr, Cr, bu, br = split(n, ny)
@@ -274,12 +275,46 @@ class BlockPreconditioner:
                 return np.concatenate([du, dq])
 
             self.m0 = m0
+        if coarse is not None:
+            self.m0 = self._with_coarse(A0, n, ny, dict(coarse), mg)
         B = A[self.pr][:, bu].toarray()
         self.C = A[br][:, self.pc].tocsr()
         self.Y = np.column_stack([self.m0(B[:, i]) for i in range(B.shape[1])])
         self.Sb = A[br][:, bu].toarray() - self.C @ self.Y
         if not np.all(np.isfinite(self.Sb)) or np.linalg.cond(self.Sb) > 1e14:
             raise RuntimeError("singular contact-line block")
+
+    def _with_coarse(self, A0, n, ny, opts, mg):
+        """The surface coarse space of surface_coarse.py around m0. Its F-solves: LU
+        (``response="exact"``) or ``cycles`` iterations of GMRES with a SemiMG V-cycle;
+        ``prolong``: ``"exact"`` (the LU), ``"mg"`` (``prolong_cycles`` stationary SemiMG
+        V-cycles on F, a fixed linear operator) or None (Phi stored)."""
+        nV = self.nV
+        F = A0[:nV, :nV].tocsr()
+        response, cycles = opts.pop("response", "mg"), opts.pop("cycles", 20)
+        prolong, pc = opts.pop("prolong", "mg"), opts.pop("prolong_cycles", 1)
+        lu = spla.splu(F.tocsc()).solve if "exact" in (response, prolong) else None
+        fm = SemiMG(F, _fields_v(n), ny, **mg) if "mg" in (response, prolong) else None
+        if response == "exact":
+            fsolve = lu
+        else:
+            op = spla.LinearOperator(F.shape, matvec=fm)
+
+            def fsolve(b):
+                x, _ = spla.gmres(F, b, M=op, rtol=1e-10, atol=0.0, restart=cycles,
+                                  maxiter=1)
+                return x
+
+        def stationary(b):
+            x = fm(b)
+            for _ in range(pc - 1):
+                x = x + fm(b - F @ x)
+            return x
+
+        opts["prolong"] = {"exact": lu, "mg": stationary, None: None}[prolong]
+        sc = SurfaceCoarse(A0, nV, n, ny, self.m0, fsolve, **opts)
+        self.parts.append(sc)
+        return sc
 
     @property
     def nnz(self) -> int:
@@ -309,9 +344,9 @@ class BlockLinear(MultigridLinear):
 
     def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 60,
                  rtol: float = 1e-4, accept: float = 0.1, kind: str = "coupled",
-                 colours: int = 6, pre: int = 1, post: int = 1):
+                 colours: int = 6, pre: int = 1, post: int = 1, coarse: dict | None = None):
         super().__init__(prob, mass, max_krylov=max_krylov, rtol=rtol, accept=accept)
-        self.block = dict(kind=kind, colours=colours, pre=pre, post=post)
+        self.block = dict(kind=kind, colours=colours, pre=pre, post=post, coarse=coarse)
 
     def _factor(self, dtau):
         a = (sp.diags(self.mass / dtau) - self.jac).tocsr()
