@@ -3,19 +3,18 @@ step (docs/projection.md, section 5).
 
 The permuted bulk step matrix (block_preconditioner.py) is A0 = [[F, G], [D, E]] with the
 velocity-like unknowns V = (u, v, w, p_top) first and the pressure-like Q = (p below the top
-row, s) after. One coarse basis vector per column j: the pressure-like mode z_j (the surface
-of column j raised by one, with or without the hydrostatic pressure (1 - sigma) that goes with
-it) together with its velocity response v_j = -F^-1 G z_j, so that A0 [v_j; z_j] has no
-momentum part and its continuity part is the Schur complement S z_j. The test functions are
-the column sums of the continuity rows (the depth-integrated mass balance of column j, i.e.
-the kinematic equation of s_j); in column 0, whose bottom continuity row is the flux
-constraint, the constraint row alone. The coarse matrix A_c = W^T A0 Phi is then the
-discrete lubrication operator (one row per column, banded in j).
+row, s) after. The coarse basis holds m pressure-like profiles per column j (z: the surface
+s_j, or pressures 1 - sigma, sigma of column j) together with their velocity response
+v = -F^-1 G z, so that A0 [v; z] has no momentum part and its continuity part is the Schur
+complement S z. The test functions are weighted column sums of the continuity rows (weight 1:
+the depth-integrated mass balance of column j, i.e. the kinematic equation of s_j); in column
+0, whose bottom continuity row is the flux constraint, the first test is that row alone. The
+coarse matrix A_c = W^T A0 Phi is the discrete lubrication operator of these modes.
 
-The responses are built by probing: the modes of the columns j = q (mod c) are summed and
-F is solved once for the sum; each velocity entry is given to the nearest of those columns.
-With c colours this costs c F-solves per build instead of ny (exact when the response of a
-mode decays within c/2 columns).
+O(N) construction by probing with c colours: the modes of the columns j = q (mod c) are
+summed and F is solved once for the sum (c solves per mode instead of ny). Measured in
+docs/projection.md section 5: exact with enough colours, but the responses and A_c have a
+channel-wide tail, so at fixed c the probed space degrades as ny grows.
 """
 
 from __future__ import annotations
