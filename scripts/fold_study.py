@@ -5,6 +5,7 @@
     python scripts/fold_study.py laws [--grid 64x16]
     python scripts/fold_study.py terms [--grid 64x16]
     python scripts/fold_study.py dem [--grid 64x16]
+    python scripts/fold_study.py refine [--grids 128x32 --fine 256x64]
     python scripts/fold_study.py figure
 
 Each part writes a csv under --out (default docs/fold-study/); grids are ny x nsigma. The
@@ -19,15 +20,29 @@ import argparse
 import csv
 import math
 import time
+from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from fvsolver.io.case import load_case
 from fvsolver.io.figures import streamfunction
-from fvsolver.model.rheology import make_law, make_rheology
-from fvsolver.solvers.full import FullProblem, HalfProblem, smallest_singular_value, solve_full
-from fvsolver.solvers.full.arclength import Arclength, continue_arclength, family, state_weights
+from fvsolver.model.rheology import make_rheology
+from fvsolver.solvers.full import (
+    FullProblem,
+    HalfProblem,
+    prolong,
+    smallest_singular_value,
+    solve_full,
+)
+from fvsolver.solvers.full.arclength import (
+    Arclength,
+    _newton,
+    continue_arclength,
+    family,
+    state_weights,
+)
 from fvsolver.solvers.full.stability import stability, whole
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -131,41 +146,107 @@ def part_branch(args):
     write(Path(args.out) / "folds.csv", folds)
 
 
-def fold_of(case, rh, ny, n, fr_max=15.0):
-    prob, x = start(case, rh, ny, n)
-    make, br, _ = follow_fr(prob, x, fr_max=fr_max, max_folds=1, max_steps=80)
-    if br.folds:
-        return br.folds[0].lam, br.reason
-    return None, br.reason
+def part_refine(args):
+    """The first fold on --grids located by regula falsi (|dFr/ds| < 1e-6) from Fr = 0, and
+    on --fine near the fold only: the point of the last grid about 0.01 below its fold,
+    prolonged (bilinear), Newton at fixed Fr, then a few arclength steps through the fold
+    (regula falsi to |dFr/ds| < 1e-4, which puts Fr* within ~1e-8 of the turning point)."""
+    case, rh = scene()
+    rows = []
+    last = None
+    for g in args.grids.split(","):
+        ny, n = grid_of(g)
+        t0 = time.perf_counter()
+        prob, x = start(case, rh, ny, n)
+        pts = []
+        make, br, ac = follow_fr(prob, x, max_folds=1, on_point=pts.append)
+        f = br.folds[0]
+        mu = stability(make(f.lam), f.x, k=6)
+        rows.append({"grid": g, "Fr_fold": f.lam, "dFr_ds": f.tl, "mu_max_real":
+                     float(mu.real.max()), "steps": len(pts) - 1, "jacobians": ac.jacobians,
+                     "wall_s": round(time.perf_counter() - t0, 1), **describe(make(f.lam),
+                                                                               f.x)})
+        print(rows[-1], flush=True)
+        below = [p for p in pts if p.lam < f.lam - 0.01 and p.tl > 0]
+        last = (prob, make, below[-1])
+    if not args.fine:
+        write(Path(args.out) / "refine.csv", rows)
+        return
+    prob, make, p = last
+    ny, n = grid_of(args.fine)
+    t0 = time.perf_counter()
+    fine = replace(prob, ny=ny, nsigma=n)
+    xf = prolong(prob, make(p.lam).expand(p.x), fine)
+    make_f = family(fine, "froude", half=True)
+    hp = make_f(p.lam)
+    x0 = _newton(hp, hp.restrict(xf), 1e-10)
+    if x0 is None:
+        raise SystemExit(f"{args.fine}: Newton at Fr = {p.lam} from the prolonged state failed")
+    t1 = time.perf_counter()
+    print(f"{args.fine}: Newton at Fr = {p.lam:.6g} in {t1 - t0:.1f} s", flush=True)
+    ac = Arclength(make_f, state_weights(hp, x0), tol=1e-10)
+    ac.locate_fold = partial(ac.locate_fold, tol=1e-4, max_iter=8)
+    pts = []
+
+    def on_point(q):
+        pts.append(q)
+        print(f"  {args.fine} Fr = {q.lam:.7g} dFr/ds = {q.tl:.3g} newton {q.newton} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+
+    br = ac.follow(x0, p.lam, ds=0.02, ds_max=0.04, max_steps=12, max_folds=1,
+                   on_point=on_point)
+    if not br.folds:
+        raise SystemExit(f"{args.fine}: no fold in 12 steps ({br.reason})")
+    f = br.folds[0]
+    rows.append({"grid": args.fine, "Fr_fold": f.lam, "dFr_ds": f.tl, "steps": len(pts) - 1,
+                 "jacobians": ac.jacobians, "wall_s": round(time.perf_counter() - t0, 1),
+                 "start": f"{g} point at Fr = {p.lam:.6g}, prolonged",
+                 **describe(make_f(f.lam), f.x)})
+    print(rows[-1], flush=True)
+    write(Path(args.out) / "refine.csv", rows)
 
 
 def part_laws(args):
-    ny, n = grid_of(args.grid)
+    """The first fold against N1, N2 (constant laws, the other at the reference, Jop mu1) and
+    the slope x = I mu1'/mu1 at the steady I0 (fvsolver.front.validity.law_for: the linear
+    family, and Jop with mu_2 tuned, at the reference N1, N2), on each of --grids."""
+    from fvsolver.front.validity import law_for
+
+    todo = [("reference", 0.1, -0.1, "jop", JOP)]
+    todo += [("N1", v, -0.1, "jop", JOP) for v in (0.0, 0.2)]
+    todo += [("N2", 0.1, v, "jop", JOP) for v in (-0.03, -0.3)]
+    todo += [("x", 0.1, -0.1, f"linear x={x:g}", law_for("linear", x, -0.1))
+             for x in (0.07, 0.2, 0.7)]
+    todo += [("x", 0.1, -0.1, "jop x=0.2", law_for("jop", 0.2, -0.1))]
+    if args.only:
+        todo = [t for t in todo if t[0] in args.only.split(",") or t[3] in args.only.split(",")]
     rows = []
-    laws = {"jop": JOP,
-            "linear, Jop slope at I0": None,
-            "linear 0.3 + 0.36 I": {"law": "linear", "a": 0.3, "b": 0.36},
-            "linear 0.7557 I": {"law": "linear", "a": 0.0, "b": 0.7557}}
-    # a line through Jop at the reference I0 with Jop's slope there
-    case, rh = scene()
-    i0 = rh.steady_inertial_number(case.theta).I0
-    jop = make_law(JOP, "mu1")
-    laws["linear, Jop slope at I0"] = {"law": "linear", "b": float(jop.derivative(i0)),
-                                       "a": float(jop(i0) - jop.derivative(i0) * i0)}
-    todo = [("N1", v, -0.1, "jop") for v in (0.0, 0.05, 0.1, 0.2)]
-    todo += [("N2", 0.1, v, "jop") for v in (-0.2, -0.15, -0.05, -0.03)]
-    todo += [("mu1", 0.1, -0.1, k) for k in laws if k != "jop"]
-    for what, n1, n2, law in todo:
-        case, rh = scene(n1=n1, n2=n2, mu1=laws[law])
-        st = rh.steady_inertial_number(case.theta)
-        x = float(st.I0 * rh.mu1.derivative(st.I0) / rh.mu1(st.I0))
-        t0 = time.perf_counter()
-        fr, why = fold_of(case, rh, ny, n)
-        rows.append({"vary": what, "N1": n1, "N2": n2, "mu1": law, "I0": st.I0,
-                     "x_slope": x, "grid": args.grid, "Fr_fold": fr, "ended": why,
-                     "wall_s": round(time.perf_counter() - t0, 1)})
-        print(rows[-1], flush=True)
-    write(Path(args.out) / "laws.csv", rows)
+    for g in args.grids.split(","):
+        ny, n = grid_of(g)
+        for what, n1, n2, name, law in todo:
+            case, rh = scene(n1=n1, n2=n2, mu1=law)
+            st = rh.steady_inertial_number(case.theta)
+            x = float(st.I0 * rh.mu1.derivative(st.I0) / rh.mu1(st.I0))
+            t0 = time.perf_counter()
+            fr, why, d0, d1 = fold_of(case, rh, ny, n)
+            rows.append({"vary": what, "N1": n1, "N2": n2, "mu1": name, "I0": st.I0,
+                         "x_slope": x, "grid": g, "Fr_fold": fr, "ended": why,
+                         "max_v_Fr0": d0["max_v"], "max_v_fold": d1.get("max_v"),
+                         "r_fit_Fr0": d0["r_fit"], "r_fit_fold": d1.get("r_fit"),
+                         "wall_s": round(time.perf_counter() - t0, 1)})
+            print(rows[-1], flush=True)
+    write(Path(args.out) / (args.name or "laws.csv"), rows)
+
+
+def fold_of(case, rh, ny, n, fr_max=15.0):
+    """(first fold Fr* or None, why the walk ended, describe at Fr = 0, at the fold)."""
+    prob, x = start(case, rh, ny, n)
+    make, br, _ = follow_fr(prob, x, fr_max=fr_max, max_folds=1, max_steps=80)
+    d0 = describe(make(0.0), br.points[0].x)
+    if br.folds:
+        f = br.folds[0]
+        return f.lam, br.reason, d0, describe(make(f.lam), f.x)
+    return None, br.reason, d0, {}
 
 
 class MaskedInertia:
@@ -192,6 +273,11 @@ class MaskedInertia:
 
 
 def part_terms(args):
+    """What makes the branch turn. (a) The size of the inertia term -Fr^2 (eps v d/dy +
+    w d/dz) of each momentum row at the first fold, against the body term of that row
+    (x: tan(theta); y: the surface-slope term eps s' on the y-faces; z: 1, gravity, which the
+    hydrostatic split takes out of the z rows). (b) The first fold with inertia switched on
+    in some momentum rows only (R = R_0 + mask (R_Fr - R_0)); "all" must give (a)'s fold."""
     ny, n = grid_of(args.grid)
     case, rh = scene()
     prob, x_full = start(case, rh, ny, n)
@@ -199,24 +285,32 @@ def part_terms(args):
     hp = base(0.0)
     rs = prob.row_slices()
     rows = []
-    # the size of each inertia term at the fold of the full problem
     make, br, _ = follow_fr(prob, x_full, max_folds=1)
     f = br.folds[0]
     full, xf = whole(make(f.lam), f.x)
     inert = full.residual(xf) - replace_fr(full, 0.0).residual(xf)
     st = full.unpack(xf)
-    b_f, _ = full.lattice_columns(st["yl"], st["yr"])
     sy = np.diff(st["s"]) / ((st["yr"] - st["yl"]) / full.ny)
-    sizes = {"x": math.tan(full.theta), "y": full.epsilon * float(np.max(np.abs(sy))),
-             "z": 1.0}
+    body = {"x": math.tan(full.theta), "y": full.epsilon * float(np.max(np.abs(sy))),
+            "z": 1.0}
+    d0, d1 = describe(hp, hp.restrict(x_full)), describe(make(f.lam), f.x)
     for blk in ("x", "y", "z"):
         a = float(np.max(np.abs(inert[rs[blk]])))
-        rows.append({"part": "size at the fold", "rows": blk, "Fr": f.lam, "max_inertia": a,
-                     "reference_term": sizes[blk], "ratio": a / sizes[blk]})
+        rows.append({"part": "size at the fold", "rows": blk, "grid": args.grid, "Fr": f.lam,
+                     "max_inertia": a, "rms_inertia": float(np.sqrt(np.mean(
+                         inert[rs[blk]] ** 2))), "body_term": body[blk],
+                     "ratio": a / body[blk]})
         print(rows[-1], flush=True)
-    # which inertia rows make the branch turn: inertia switched on in some rows only
-    for label, blocks in (("x only", ("x",)), ("y and z only", ("y", "z")),
-                          ("y only", ("y",)), ("all", ("x", "y", "z"))):
+    rows.append({"part": "growth to the fold", "rows": "all", "grid": args.grid, "Fr": f.lam,
+                 "max_v_ratio": d1["max_v"] / d0["max_v"],
+                 "psi_min_ratio": d1["psi_min_right"] / d0["psi_min_right"],
+                 "r_fit_ratio": d1["r_fit"] / d0["r_fit"],
+                 "max_u_ratio": d1["max_u"] / d0["max_u"]})
+    print(rows[-1], flush=True)
+    x0 = hp.restrict(x_full)
+    for label, blocks in (("all", ("x", "y", "z")), ("x only", ("x",)),
+                          ("y and z only", ("y", "z")), ("y only", ("y",)),
+                          ("z only", ("z",))):
         mfull = np.zeros(prob.size)
         for blk in blocks:
             mfull[rs[blk]] = 1.0
@@ -225,13 +319,21 @@ def part_terms(args):
         def make_m(lam, mask=mask):
             return MaskedInertia(base(lam), base(0.0), mask)
 
-        x0 = hp.restrict(x_full)
+        t0 = time.perf_counter()
         ac = Arclength(make_m, state_weights(hp, x0), tol=1e-10)
-        brm = ac.follow(x0, 0.0, ds=0.5, max_steps=80, lam_bounds=(-1.0, 30.0), max_folds=1,
-                        ds_max=1.0)
-        fold = brm.folds[0].lam if brm.folds else None
-        rows.append({"part": "inertia switched on in", "rows": label, "Fr": fold,
-                     "ended": brm.reason, "last_Fr": brm.points[-1].lam})
+        brm = ac.follow(x0, 0.0, ds=0.5, max_steps=60, lam_bounds=(-1.0, args.fr_max),
+                        max_folds=1, ds_max=1.0)
+        row = {"part": "inertia switched on in", "rows": label, "grid": args.grid,
+               "Fr": brm.folds[0].lam if brm.folds else None, "ended": brm.reason,
+               "last_Fr": brm.points[-1].lam}
+        q = brm.folds[0] if brm.folds else brm.points[-1]
+        dq = describe(hp, q.x)
+        row.update({"max_v_ratio": dq["max_v"] / d0["max_v"],
+                    "psi_min_ratio": dq["psi_min_right"] / d0["psi_min_right"],
+                    "r_fit_ratio": dq["r_fit"] / d0["r_fit"],
+                    "max_u_ratio": dq["max_u"] / d0["max_u"],
+                    "wall_s": round(time.perf_counter() - t0, 1)})
+        rows.append(row)
         print(rows[-1], flush=True)
     write(Path(args.out) / "terms.csv", rows)
 
@@ -243,30 +345,40 @@ def replace_fr(prob: FullProblem, fr: float) -> FullProblem:
 
 
 def part_dem(args):
+    """DEM-like parameters: Fr = I_char (H/d) sqrt(phi) (3.16) for theta 23-29 deg and each
+    H/d of --h-over-d; the branch from Fr = 0 followed to that Fr by arclength, stopping at
+    the first fold. Reached: the state there (and its stability) against Fr = 0; fold: the
+    fold's Fr* and the state there."""
     ny, n = grid_of(args.grid)
     rows = []
     for theta in (23.0, 25.0, 27.0, 29.0):
         case, rh = scene(theta_deg=theta)
-        fr_dem = case.I_char * args.h_over_d * math.sqrt(args.phi)
-        t0 = time.perf_counter()
         sol = solve_full(case.channel, rh, case.theta, case.epsilon, 0.0, ny=ny, nsigma=n,
                          tol=1e-10)
         make = family(sol.problem, "froude", half=True)
         hp = make(0.0)
         x0 = hp.restrict(sol.x)
-        res = continue_arclength(make, 0.0, x0, fr_dem, tol=1e-10, max_steps=80)
         d0 = describe(hp, x0)
-        row = {"theta_deg": theta, "I_char": case.I_char, "Fr_DEM": fr_dem, "grid": args.grid,
-               "status": res.status, "Fr_fold": res.fold_lam, "sigma_min_fold": res.sigma_min,
-               **{f"{k}_Fr0": v for k, v in d0.items()}}
-        if res.reached:
-            d1 = describe(make(fr_dem), res.x)
-            row.update({f"{k}_FrDEM": v for k, v in d1.items()})
-            mu = stability(make(fr_dem), res.x, k=6)
-            row["stable_FrDEM"] = bool(mu.real.max() < 0)
-        row["wall_s"] = round(time.perf_counter() - t0, 1)
-        rows.append(row)
-        print(row, flush=True)
+        for hd in (float(v) for v in args.h_over_d.split(",")):
+            fr_dem = case.I_char * hd * math.sqrt(args.phi)
+            t0 = time.perf_counter()
+            res = continue_arclength(make, 0.0, x0, fr_dem, tol=1e-10, max_steps=80)
+            row = {"theta_deg": theta, "H_over_d": hd, "I_char": case.I_char,
+                   "Fr_DEM": fr_dem, "grid": args.grid, "status": res.status,
+                   "Fr_fold": res.fold_lam, "sigma_min_fold": res.sigma_min,
+                   **{f"{k}_Fr0": v for k, v in d0.items()}}
+            if res.reached:
+                row.update({f"{k}_FrDEM": v for k, v in describe(make(fr_dem),
+                                                                 res.x).items()})
+                mu = stability(make(fr_dem), res.x, k=6)
+                row["mu_max_real_FrDEM"] = float(mu.real.max())
+                row["stable_FrDEM"] = bool(mu.real.max() < 0)
+            elif res.status == "fold":
+                row.update({f"{k}_fold": v for k, v in describe(make(res.lam),
+                                                                res.x).items()})
+            row["wall_s"] = round(time.perf_counter() - t0, 1)
+            rows.append(row)
+            print(row, flush=True)
     write(Path(args.out) / "dem.csv", rows)
 
 
@@ -323,17 +435,21 @@ def part_figure(args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("part", choices=("branch", "laws", "terms", "dem", "figure"))
+    ap.add_argument("part", choices=("branch", "refine", "laws", "terms", "dem", "figure"))
     ap.add_argument("--grids", default="32x8,64x16,128x32")
     ap.add_argument("--grid", default="64x16")
+    ap.add_argument("--fr-max", type=float, default=30.0, help="terms: the largest Fr walked")
+    ap.add_argument("--only", default="", help="laws: only these 'vary' or mu1 labels")
+    ap.add_argument("--name", default="", help="laws: the csv's name (default laws.csv)")
+    ap.add_argument("--fine", default="", help="refine: a finer grid near the fold only")
     ap.add_argument("--stability-every", type=int, default=1)
     ap.add_argument("--max-steps", type=int, default=80)
-    ap.add_argument("--h-over-d", type=float, default=25.0)
+    ap.add_argument("--h-over-d", default="25,27", help="dem: H/d values, comma-separated")
     ap.add_argument("--phi", type=float, default=0.54)
     ap.add_argument("--out", default=str(ROOT / "docs" / "fold-study"))
     args = ap.parse_args()
-    {"branch": part_branch, "laws": part_laws, "terms": part_terms, "dem": part_dem,
-     "figure": part_figure}[args.part](args)
+    {"branch": part_branch, "refine": part_refine, "laws": part_laws, "terms": part_terms,
+     "dem": part_dem, "figure": part_figure}[args.part](args)
 
 
 if __name__ == "__main__":
