@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fvsolver.errors import SolverError
 from fvsolver.io.case import load_case
 from fvsolver.io.figures import streamfunction
 from fvsolver.model.rheology import make_rheology
@@ -63,8 +64,22 @@ def scene(theta_deg=29.0, eps=0.09, n1=0.1, n2=-0.1, mu1=None):
 
 
 def start(case, rh, ny, n, tol=1e-10):
-    sol = solve_full(case.channel, rh, case.theta, case.epsilon, 0.0, ny=ny, nsigma=n, tol=tol)
-    return sol.problem, sol.x
+    """The Fr = 0 steady state (solve_full); where that fails, the state of the grid twice
+    coarser prolonged and Newton's method at fixed parameters."""
+    try:
+        sol = solve_full(case.channel, rh, case.theta, case.epsilon, 0.0, ny=ny, nsigma=n,
+                         tol=tol)
+        return sol.problem, sol.x
+    except SolverError as exc:
+        if ny % 4 or n % 2:
+            raise
+        coarse, xc = start(case, rh, ny // 2, n // 2, tol)
+        fine = replace(coarse, ny=ny, nsigma=n)
+        x = _newton(fine, prolong(coarse, xc, fine), tol)
+        if x is None:
+            raise SolverError(f"{ny}x{n}: no Fr = 0 state from the coarse grid either") from exc
+        print(f"{ny}x{n}: Fr = 0 by Newton from the {ny // 2}x{n // 2} state", flush=True)
+        return fine, x
 
 
 def describe(prob, x) -> dict:
@@ -228,7 +243,13 @@ def part_laws(args):
             st = rh.steady_inertial_number(case.theta)
             x = float(st.I0 * rh.mu1.derivative(st.I0) / rh.mu1(st.I0))
             t0 = time.perf_counter()
-            fr, why, d0, d1 = fold_of(case, rh, ny, n)
+            try:
+                fr, why, d0, d1 = fold_of(case, rh, ny, n)
+            except SolverError as exc:
+                rows.append({"vary": what, "N1": n1, "N2": n2, "mu1": name, "I0": st.I0,
+                             "x_slope": x, "grid": g, "ended": f"no Fr = 0 state: {exc}"})
+                print(rows[-1], flush=True)
+                continue
             rows.append({"vary": what, "N1": n1, "N2": n2, "mu1": name, "I0": st.I0,
                          "x_slope": x, "grid": g, "Fr_fold": fr, "ended": why,
                          "max_v_Fr0": d0["max_v"], "max_v_fold": d1.get("max_v"),
@@ -382,54 +403,85 @@ def part_dem(args):
     write(Path(args.out) / "dem.csv", rows)
 
 
+def _read(path: Path) -> list[dict]:
+    if not path.is_file():
+        return []
+    with path.open() as fh:
+        return list(csv.DictReader(fh))
+
+
 def part_figure(args):
+    """docs/fold-study.png: the branch (max |v|, r), the first fold against the grid, and
+    against N1, N2 and the slope x (laws.csv)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     out = Path(args.out)
-    with (out / "branch.csv").open() as fh:
-        br = list(csv.DictReader(fh))
-    laws = []
-    if (out / "laws.csv").is_file():
-        with (out / "laws.csv").open() as fh:
-            laws = list(csv.DictReader(fh))
-    fig, ax = plt.subplots(1, 3 if laws else 2, figsize=(14 if laws else 10, 4.2))
+    br, laws = _read(out / "branch.csv"), _read(out / "laws.csv")
+    folds = {r["grid"]: float(r["Fr_fold"]) for r in _read(out / "folds.csv")[::-1]}
+    folds.update({r["grid"]: float(r["Fr_fold"]) for r in _read(out / "refine.csv")})
+    fig, ax = plt.subplots(2, 3, figsize=(15, 8.4))
+    ax = ax.ravel()
     for g in dict.fromkeys(r["grid"] for r in br):
         rr = [r for r in br if r["grid"] == g]
         fr = np.array([float(r["Fr"]) for r in rr])
         v = np.array([float(r["max_v"]) for r in rr])
-        psi = np.array([float(r["r_fit"]) for r in rr])
-        stab = [r.get("stable", "") for r in rr]
+        rf = np.array([float(r["r_fit"]) for r in rr])
         (line,) = ax[0].plot(fr, v, "-", lw=1, label=f"{g} (ny x nsigma)")
-        for i, s in enumerate(stab):
-            if s in ("True", "False"):
-                ax[0].plot(fr[i], v[i], "o" if s == "True" else "x", color=line.get_color(),
+        for i, st in enumerate(r.get("stable", "") for r in rr):
+            if st in ("True", "False"):
+                ax[0].plot(fr[i], v[i], "o" if st == "True" else "x", color=line.get_color(),
                            ms=4)
-        ax[1].plot(fr, psi, "-", lw=1, color=line.get_color())
-    ax[0].set_xlabel("Fr")
+        ax[1].plot(fr, rf, "-", lw=1, color=line.get_color())
+    for a in ax[:2]:
+        a.set_xlabel("Fr")
+        if folds:
+            a.axvline(max(folds.values()), color="0.6", ls=":", lw=1)
     ax[0].set_ylabel("max |v|")
-    ax[0].set_title("branch in Fr (o: no growing mode found, x: growing mode)")
+    ax[0].set_title("branch in Fr (o: no growing mode found, x: growing)", fontsize=10)
     ax[0].legend(fontsize=8)
-    ax[1].set_xlabel("Fr")
     ax[1].set_ylabel("fitted surface ratio r = ds/db")
-    ax[1].set_title("surface ratio along the branch")
-    if not laws:
-        fig.tight_layout()
-        fig.savefig(ROOT / "docs" / "fold-study.png", dpi=110)
-        print("wrote docs/fold-study.png")
-        return
-    for what, key in (("N1", "N1"), ("N2", "N2")):
-        rr = [r for r in laws if r["vary"] == what and r["Fr_fold"]]
-        ax[2].plot([float(r[key]) for r in rr], [float(r["Fr_fold"]) for r in rr], "o-",
-                   label=f"vary {what} (other at reference)")
-    ax[2].set_xlabel("N1 or N2 (constant laws)")
-    ax[2].set_ylabel("fold Fr*")
-    ax[2].set_title(f"fold location, grid {laws[0]['grid']}")
-    ax[2].legend(fontsize=8)
+    ax[1].set_title("surface ratio along the branch (dotted: finest fold)", fontsize=10)
+    if folds:
+        gs = sorted(folds, key=lambda g: grid_of(g)[0])
+        h = np.array([1.0 / grid_of(g)[0] for g in gs])
+        ax[2].plot(h, [folds[g] for g in gs], "o-")
+        for hh, g in zip(h, gs):
+            ax[2].annotate(f"{g}: {folds[g]:.4f}", (hh, folds[g]), fontsize=8,
+                           textcoords="offset points", xytext=(4, -10))
+        ax[2].set_xlim(0, h.max() * 1.15)
+    ax[2].set_xlabel("1 / ny")
+    ax[2].set_ylabel("first fold Fr*")
+    ax[2].set_title("first fold against the grid (reference scene)", fontsize=10)
+    for a, what, key, label in ((ax[3], "N1", "N1", "N1 (N2 = -0.1)"),
+                                (ax[4], "N2", "N2", "N2 (N1 = 0.1)"),
+                                (ax[5], "x", "x_slope", "x = I mu1'/mu1 at I0")):
+        for g in dict.fromkeys(r["grid"] for r in laws):
+            rr = [r for r in laws if r["grid"] == g and r["vary"] in (what, "reference")]
+            if what == "x":
+                rr = [r for r in rr if r["vary"] == "x" and r["mu1"].startswith("linear")]
+            rr.sort(key=lambda r: float(r[key]))
+            xs = [float(r[key]) for r in rr if r["Fr_fold"]]
+            ys = [float(r["Fr_fold"]) for r in rr if r["Fr_fold"]]
+            (line,) = a.plot(xs, ys, "o-", label=g)
+            none = [float(r[key]) for r in rr if not r["Fr_fold"] and "bounds" in r["ended"]]
+            if none:
+                a.plot(none, [15.0] * len(none), "^", color=line.get_color(), ms=8)
+                a.annotate("no fold up to Fr = 15", (none[0], 15.0), fontsize=8,
+                           textcoords="offset points", xytext=(-90, -14))
+        a.set_xlabel(label)
+        a.set_ylabel("first fold Fr*")
+        a.legend(fontsize=8)
+    ax[3].set_title("fold against N1 (Jop mu1)", fontsize=10)
+    ax[4].set_title("fold against N2 (Jop mu1; 64x16 has no Fr = 0 state at -0.3)",
+                    fontsize=10)
+    ax[5].set_title("fold against the slope x (linear mu1, N1 = 0.1, N2 = -0.1)",
+                    fontsize=10)
+    ax[5].set_xscale("log")
     fig.tight_layout()
-    fig.savefig(ROOT / "docs" / "fold-study.png", dpi=110)
+    fig.savefig(ROOT / "docs" / "fold-study.png", dpi=100)
     print("wrote docs/fold-study.png")
 
 
