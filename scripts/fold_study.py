@@ -403,6 +403,13 @@ def part_dem(args):
     write(Path(args.out) / "dem.csv", rows)
 
 
+def richardson(f):
+    """(limit, observed order) from a fold on three grids refined by 2 each time."""
+    f0, f1, f2 = (float(v) for v in f)
+    order = math.log2((f1 - f0) / (f2 - f1))
+    return f2 + (f2 - f1) / (2**order - 1), order
+
+
 def _read(path: Path) -> list[dict]:
     if not path.is_file():
         return []
@@ -446,13 +453,19 @@ def part_figure(args):
     ax[1].set_title("surface ratio along the branch (dotted: finest fold)", fontsize=10)
     if folds:
         gs = sorted(folds, key=lambda g: grid_of(g)[0])
-        h = np.array([1.0 / grid_of(g)[0] for g in gs])
-        ax[2].plot(h, [folds[g] for g in gs], "o-")
-        for hh, g in zip(h, gs):
+        h2 = np.array([(32.0 / grid_of(g)[0]) ** 2 for g in gs])
+        fs = np.array([folds[g] for g in gs])
+        ax[2].plot(h2, fs, "o-", label="first fold on the grid")
+        for hh, g in zip(h2, gs):
             ax[2].annotate(f"{g}: {folds[g]:.4f}", (hh, folds[g]), fontsize=8,
-                           textcoords="offset points", xytext=(4, -10))
-        ax[2].set_xlim(0, h.max() * 1.15)
-    ax[2].set_xlabel("1 / ny")
+                           textcoords="offset points", xytext=(6, -4))
+        if len(fs) >= 3:
+            fr_inf, order = richardson(fs[-3:])
+            ax[2].plot([0.0], [fr_inf], "*", ms=10,
+                       label=f"Richardson (order {order:.2f}): {fr_inf:.4f}")
+        ax[2].legend(fontsize=8, loc="lower left")
+        ax[2].set_xlim(-0.03, 1.25)
+    ax[2].set_xlabel("(32 / ny)^2 (h^2, h = 1 / ny, 32x8 at 1)")
     ax[2].set_ylabel("first fold Fr*")
     ax[2].set_title("first fold against the grid (reference scene)", fontsize=10)
     for a, what, key, label in ((ax[3], "N1", "N1", "N1 (N2 = -0.1)"),
@@ -479,7 +492,6 @@ def part_figure(args):
                     fontsize=10)
     ax[5].set_title("fold against the slope x (linear mu1, N1 = 0.1, N2 = -0.1)",
                     fontsize=10)
-    ax[5].set_xscale("log")
     fig.tight_layout()
     fig.savefig(ROOT / "docs" / "fold-study.png", dpi=100)
     print("wrote docs/fold-study.png")
