@@ -333,7 +333,7 @@ def continue_arclength(make, lam0: float, x0: np.ndarray, lam_target: float,
         a = (lam_target - p.lam) / (q.lam - p.lam) if q.lam != p.lam else 1.0
         xg = p.x + a * (q.x - p.x)
         prob = make(lam_target)
-        x = _newton(prob, xg, tol)
+        x = newton(prob, xg, tol)
         if x is None:
             try:
                 x = pseudo_time(prob, xg, tol=tol, max_iter=200, dtau0=1e3).x
@@ -363,7 +363,7 @@ def continue_arclength(make, lam0: float, x0: np.ndarray, lam_target: float,
                            f"{br.reason}", branch=br)
 
 
-def _newton(prob, x, tol: float, max_iter: int = 12):
+def newton(prob, x, tol: float, max_iter: int = 12):
     """Newton at fixed parameters (the Jacobian refreshed each step); None on failure."""
     for _ in range(max_iter):
         if not admissible(prob, x):
