@@ -92,3 +92,13 @@ def test_pardiso_on_a_singular_matrix_gives_no_step():
     except linear.SingularMatrix:
         return
     assert np.all(np.isnan(f.solve(np.array([1.0, 0.0, 1.0]))))
+
+
+def test_auto_takes_superlu_for_small_matrices_without_loading_pardiso(monkeypatch):
+    def no_import():
+        raise AssertionError("pypardiso imported for a small matrix")
+
+    monkeypatch.setattr(linear, "_import_pypardiso", no_import)
+    a = sp.identity(linear.AUTO_PARDISO_MIN_SIZE - 1, format="csc")
+    assert linear.factorize(a).backend == "superlu"
+    assert linear.resolve("auto", linear.AUTO_PARDISO_MIN_SIZE - 1) == "superlu"

@@ -11,11 +11,12 @@ Back-ends:
   relative residual :data:`PARDISO_CHECK_RTOL` it is redone with more refinement steps,
   then, if still above, by SuperLU.
 
-``"auto"`` takes the first available of :data:`AUTO_ORDER` (measured in
-docs/linear-backends.md). A factorisation that finds the matrix exactly singular raises
-:class:`SingularMatrix` (a RuntimeError, as ``splu`` raises). PARDISO perturbs tiny pivots
-instead of failing; on a singular matrix its solve fails the residual check, SuperLU finds
-the matrix singular, and that solve and the later ones return NaN.
+``"auto"`` takes SuperLU for matrices of fewer than :data:`AUTO_PARDISO_MIN_SIZE` rows (there it is
+faster, and loading MKL costs 0.2 s a process) and otherwise the first available of
+:data:`AUTO_ORDER` (measured in docs/linear-backends.md and docs/performance.md). A factorisation
+that finds the matrix exactly singular raises :class:`SingularMatrix` (a RuntimeError, as ``splu``
+raises). PARDISO perturbs tiny pivots instead of failing; on a singular matrix its solve fails the
+residual check, SuperLU finds the matrix singular, and that solve and the later ones return NaN.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ import scipy.sparse.linalg as spla
 
 #: the order in which "auto" tries the back-ends (fastest first, measured)
 AUTO_ORDER = ("pardiso", "superlu")
+#: below this many rows "auto" takes SuperLU without loading PARDISO (measured: SuperLU is
+#: faster on the reference scene's matrices up to 64 x 16, PARDISO from 128 x 32, half domain)
+AUTO_PARDISO_MIN_SIZE = 6000
 #: every back-end this module knows
 BACKENDS = ("pardiso", "superlu")
 
@@ -61,9 +65,12 @@ def available_backends() -> list[str]:
     return [b for b in BACKENDS if b != "pardiso" or _pardiso_usable()]
 
 
-def resolve(backend: str = "auto") -> str:
-    """The back-end ``backend`` names ("auto": the first available of AUTO_ORDER)."""
+def resolve(backend: str = "auto", size: int | None = None) -> str:
+    """The back-end ``backend`` names ("auto": SuperLU for a matrix of ``size`` below
+    AUTO_PARDISO_MIN_SIZE rows, else the first available of AUTO_ORDER)."""
     if backend == "auto":
+        if size is not None and size < AUTO_PARDISO_MIN_SIZE:
+            return "superlu"
         avail = available_backends()
         return next(b for b in AUTO_ORDER if b in avail)
     if backend not in BACKENDS:
@@ -187,8 +194,8 @@ class Factorization:
     """A factorised sparse matrix: ``solve(b)`` returns A^{-1} b; ``backend`` says which."""
 
     def __init__(self, a, backend: str = "auto"):
-        self.backend = resolve(backend)
         a = sp.csc_matrix(a, dtype=float)
+        self.backend = resolve(backend, a.shape[0])
         if a.shape[0] != a.shape[1]:
             raise ValueError(f"factorize needs a square matrix, not {a.shape}")
         self.shape = a.shape

@@ -34,7 +34,7 @@ def linear_solver(name: str):
 
         return MultigridLinear
     try:
-        backend = direct.resolve(name)
+        backend = name if name == "auto" else direct.resolve(name)  # auto: by matrix size
     except ValueError as exc:
         raise InputError(str(exc), key="solver.linear") from None
     return functools.partial(Linear, backend=backend)
