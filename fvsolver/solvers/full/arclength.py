@@ -141,7 +141,11 @@ class Arclength:
             cx, cl = np.zeros(self.n), 1.0
         else:
             cx, cl = prev[0] * self.wx, prev[1] * self.wl
-        lu = self._bordered(jac, g, cx, cl)
+        try:
+            lu = self._bordered(jac, g, cx, cl)
+        except RuntimeError as exc:  # SuperLU: singular or failed
+            raise SolverError(f"the bordered matrix at lam = {lam:.6g} could not be "
+                              f"factorised ({exc})") from None
         rhs = np.zeros(self.n + 1)
         rhs[-1] = 1.0
         t = lu.solve(rhs)
@@ -176,7 +180,10 @@ class Arclength:
                 return None
             fresh = lu is None or norm > 0.3 * prev
             if fresh:  # chord steps until the contraction is slow
-                lu = self._bordered(self.jacobian(x, lam, r), self.r_lam(x, lam), cx, cl)
+                try:
+                    lu = self._bordered(self.jacobian(x, lam, r), self.r_lam(x, lam), cx, cl)
+                except RuntimeError:  # SuperLU: singular or failed: this corrector fails
+                    return None
             prev = norm
             arc = self.dot(tx, tl, x - xp, lam - lp)
             d = lu.solve(np.concatenate([-r, [-arc]]))

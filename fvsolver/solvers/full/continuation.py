@@ -179,7 +179,14 @@ def solve_continued(make, target: tuple, x0, half, easy_start, record, stage=Non
                     if arclength and (stage is None or stage.final_grid):
                         from fvsolver.solvers.full.arclength import path_fallback
 
-                        xa, text = path_fallback(make, at, lam, x, half, base.get("tol", 1e-8))
+                        try:
+                            xa, text = path_fallback(make, at, lam, x, half,
+                                                     base.get("tol", 1e-8))
+                        except SolverStopped:
+                            raise
+                        except (SolverError, RuntimeError, ValueError,
+                                np.linalg.LinAlgError) as exc:
+                            xa, text = None, f"; pseudo-arclength continuation failed: {exc}"
                         if xa is not None:
                             sol = solve_level(make(*at(1.0)), xa, half,
                                               stage=label(*at(1.0), False), **base, **final)
