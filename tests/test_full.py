@@ -419,7 +419,26 @@ def test_a_turning_point_in_the_froude_number_is_reported_clearly():
         solve_full(Parabola(), _rheology(), THETA, 0.09, froude=5.0, ny=16, nsigma=4)
     msg = str(info.value)
     assert "continuation" in msg and "no further" in msg
+    # pseudo-arclength continuation goes on from where the natural one stalled and finds the
+    # fold on the path (eps and Fr both move along it), beyond Fr = 3 where the scene
+    # converges (below) and before the target
+    assert "finds a fold of the steady branch at" in msg
+    fold_fr = float(msg.split("finds a fold of the steady branch at (eps, Fr) = (")[1]
+                    .split(",")[1].split(")")[0])
+    assert 3.0 < fold_fr < 5.0
     assert info.value.solution is not None and np.all(np.isfinite(info.value.solution.x))
     # below the turning point it converges
     sol = solve_full(Parabola(), _rheology(), THETA, 0.09, froude=3.0, ny=16, nsigma=4)
     assert max(sol.norms.values()) <= 1e-8
+
+
+def test_a_failing_arclength_fallback_is_a_stated_failure_not_a_traceback(monkeypatch):
+    from fvsolver.solvers.full import arclength
+
+    def broken(*args, **kw):
+        raise RuntimeError("failed to factorize matrix")
+
+    monkeypatch.setattr(arclength, "path_fallback", broken)
+    with pytest.raises(SolverError, match="pseudo-arclength continuation failed: failed to "
+                                          "factorize matrix"):
+        solve_full(Parabola(), _rheology(), THETA, 0.09, froude=5.0, ny=16, nsigma=4)
