@@ -6,16 +6,19 @@
     python scripts/bench_work_precision.py --report         # table + figure from the csv
 
 Scenes (well-posed, from the shipped cases): ``reference`` (cases/parabola-29deg), ``asymmetric``
-(cases/asymmetric-polynomial, I-dependent laws, no symmetry), ``inertial`` (the reference at
-Fr = 1). Variants are changes of :class:`fvsolver.solvers.full.SolverSettings`; one that this
-version does not know is recorded as unavailable. Each run is a fresh process (numba cache warm,
-one warm-up solve on 16x4 first): the solver's wall time (median of ``--repeats``), the
-whole-process peak memory (ru_maxrss), the pseudo-time steps on the final grid, and the
-quantities of interest: the wetted width, the depth at the centre of the section, the fitted
-s_y/b_y. Errors are against the finest grid's value of the default variant and against the
-Richardson extrapolation of the two finest (order 2, the scheme's; the observed order is in the
-table). Results: docs/work-precision.csv (resumable), docs/work-precision.png and a section of
-docs/performance.md.
+(cases/asymmetric-polynomial, I-dependent laws, no symmetry), ``inertial`` (the reference at Fr =
+1). Variants are changes of :class:`fvsolver.solvers.full.SolverSettings`; one that this version
+does not know is recorded as unavailable. Each run is a fresh process (numba cache warm, one warm-up
+solve on 16x4 first). ``coupled``: the default method (grid sequence, half domain where symmetric,
+JFNK steps preconditioned by the last LU) with SuperLU; ``coupled-pardiso``: the same with PARDISO;
+``newton-lu``: one grid, a fresh Jacobian and LU every step (the yardstick); ``projection``: the
+coupled equations with multigrid-preconditioned GMRES steps (``method = "projection"``, whole
+domain): the solver's wall time (median of ``--repeats``), the whole-process peak memory
+(ru_maxrss), the pseudo-time steps on the final grid, and the quantities of interest: the wetted
+width, the depth at the centre of the section, the fitted s_y/b_y. Errors are against the finest
+grid's value of the default variant and against the Richardson extrapolation of the two finest
+(order 2, the scheme's; the observed order is in the table). Results: docs/work-precision.csv
+(resumable), docs/work-precision.png and a section of docs/performance.md.
 """
 
 from __future__ import annotations
@@ -37,11 +40,11 @@ PNG = ROOT / "docs" / "work-precision.png"
 SCENES = {"reference": ("parabola-29deg", []),
           "asymmetric": ("asymmetric-polynomial", []),
           "inertial": ("parabola-29deg", ["flow.froude=1.0"])}
-VARIANTS = {"coupled": {},
-            "newton-lu": {"sequence": False, "krylov": False, "dtau0": 1e3},
+VARIANTS = {"coupled": {"linear": "superlu"},
             "coupled-pardiso": {"linear": "pardiso"},
-            "coupled-mg-krylov": {"linear": "multigrid"},
-            "projection": {"method": "projection"}}
+            "newton-lu": {"sequence": False, "krylov": False, "dtau0": 1e3,
+                          "linear": "superlu"},
+            "projection": {"linear": "multigrid"}}
 GRIDS = ["16x4", "32x8", "64x16", "128x32", "256x64"]
 FIELDS = ["scene", "variant", "grid", "N", "status", "wall_s", "wall_min_s", "steps",
           "peak_mb", "width", "depth", "r_fit", "residual", "error"]
