@@ -16,7 +16,7 @@ from fvsolver.solvers.full.projection import (
     MultigridLinear,
     _blocks,
     _columns,
-    _interp_1d,
+    interp_1d,
     solve_projection,
 )
 
@@ -61,7 +61,7 @@ def test_every_column_block_is_square():
 
 def test_interpolation_is_exact_for_linear_fields_and_conserves_constants():
     nyc = 6
-    pc, pf = _interp_1d(nyc, False), _interp_1d(nyc, True)
+    pc, pf = interp_1d(nyc, False), interp_1d(nyc, True)
     xc = (np.arange(nyc) + 0.5) / nyc
     xf = (np.arange(2 * nyc) + 0.5) / (2 * nyc)
     fine = pc @ (1 + 2 * xc)

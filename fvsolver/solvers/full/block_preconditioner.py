@@ -22,14 +22,12 @@ diagnostics, exactly.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from fvsolver.solvers.full.problem import FullProblem
-from fvsolver.solvers.full.projection import MultigridLinear
+from fvsolver.solvers.full.projection import Level, MultigridLinear, SemiCoarsening, interp_1d
 from fvsolver.solvers.full.stepping import pseudo_time
 from fvsolver.solvers.full.surface_coarse import SurfaceCoarse
 
@@ -72,52 +70,16 @@ def _layout(fields, ny, ng=0):
     return np.concatenate(out[1:] + out[:1])
 
 
-def _interp(nyc, kind):
-    """Linear interpolation in xi, 2 nyc fine columns (or faces) from nyc coarse ones."""
-    ny = 2 * nyc
-    rows, cols, vals = [], [], []
-    if kind == "f":
-        for f in range(1, ny):
-            cand = [(f // 2, 1.0)] if f % 2 == 0 else [(f // 2, 0.5), (f // 2 + 1, 0.5)]
-            for F, wgt in cand:
-                if 1 <= F <= nyc - 1:
-                    rows.append(f - 1)
-                    cols.append(F - 1)
-                    vals.append(wgt)
-        return sp.csr_matrix((vals, (rows, cols)), shape=(ny - 1, nyc - 1))
-    for j in range(ny):
-        J = j // 2
-        other = J - 1 if j % 2 == 0 else J + 1
-        if 0 <= other < nyc:
-            rows += [j, j]
-            cols += [J, other]
-            vals += [0.75, 0.25]
-        else:
-            rows.append(j)
-            cols.append(J)
-            vals.append(1.0)
-    return sp.csr_matrix((vals, (rows, cols)), shape=(ny, nyc))
-
-
 def _prolong(fields, nyc, ng=0):
     eye = sp.identity
-    blocks = [sp.kron(eye(nk), _interp(nyc, kind)) for kind, nk in fields]
+    blocks = [sp.kron(eye(nk), interp_1d(nyc, kind == "f")) for kind, nk in fields]
     if ng:
         blocks.append(eye(ng))
     return sp.block_diag(blocks, format="csr")
 
 
 # ---- semi-coarsening multigrid for one block ----------------------------------------------
-@dataclass
-class _Level:
-    A: sp.csr_matrix
-    groups: list
-    P: sp.csr_matrix | None = None
-    R: sp.csr_matrix | None = None
-    lu: object = None
-
-
-class SemiMG:
+class SemiMG(SemiCoarsening):
     """Multigrid for a block whose unknowns and rows are the fields ``fields`` (same layout
     for both): column-block smoothing (``colours`` groups, j mod colours, multiplicative)
     and Galerkin semi-coarsening in xi, R = P^T, down to ``min_ny`` columns (sparse LU).
@@ -131,7 +93,7 @@ class SemiMG:
         self.levels = []
         A = sp.csr_matrix(A)
         while True:
-            lev = _Level(A, [])
+            lev = Level(A, [])
             self.levels.append(lev)
             if ny % 2 or ny // 2 < min_ny:
                 lev.lu = spla.splu(A.tocsc())
@@ -142,10 +104,10 @@ class SemiMG:
             bd = sp.csr_matrix((coo.data[same], (coo.row[same], coo.col[same])), shape=A.shape)
             for c in range(colours):
                 idx = np.nonzero((col % colours == c) & (col >= 0))[0]
-                lev.groups.append((idx, spla.splu(bd[idx][:, idx].tocsc()), A[idx]))
+                lev.groups.append((idx, idx, spla.splu(bd[idx][:, idx].tocsc()), A[idx]))
             if ng:
                 idx = np.nonzero(col < 0)[0]
-                lev.groups.append((idx, spla.splu(bd[idx][:, idx].tocsc()), A[idx]))
+                lev.groups.append((idx, idx, spla.splu(bd[idx][:, idx].tocsc()), A[idx]))
             P = _prolong(fields, ny // 2, ng)
             R = P.T.tolil()
             for fi in keep:
@@ -158,39 +120,6 @@ class SemiMG:
             lev.P, lev.R = P, R.tocsr()
             A = (lev.R @ A @ P).tocsr()
             ny //= 2
-
-    @property
-    def nnz(self) -> int:
-        tot = 0
-        for lev in self.levels:
-            tot += lev.A.nnz
-            for _, lu, _ in lev.groups:
-                tot += lu.L.nnz + lu.U.nnz
-            if lev.lu is not None:
-                tot += lev.lu.L.nnz + lev.lu.U.nnz
-        return tot
-
-    def _smooth(self, lev, x, b, order):
-        for c in order:
-            idx, lu, a_rows = lev.groups[c]
-            x[idx] += lu.solve(b[idx] - a_rows @ x)
-
-    def _cycle(self, i, b):
-        lev = self.levels[i]
-        if lev.lu is not None:
-            return lev.lu.solve(b)
-        x = np.zeros_like(b)
-        order = list(range(len(lev.groups)))
-        for _ in range(self.pre):
-            self._smooth(lev, x, b, order)
-        for _ in range(self.gamma):
-            x += lev.P @ self._cycle(i + 1, lev.R @ (b - lev.A @ x))
-        for _ in range(self.post):
-            self._smooth(lev, x, b, order[::-1])
-        return x
-
-    def __call__(self, b):
-        return self._cycle(0, np.asarray(b, dtype=float))
 
 
 # ---- the preconditioner of the whole step matrix -------------------------------------------

@@ -51,31 +51,40 @@ class Linear:
             return None if self.lu is None else self.lu.solve(r)
         if self.lu is None:
             return None
-        prob, mass = self.prob, self.mass
-        xnorm = float(np.linalg.norm(x))
-
-        def matvec(v):
-            nv = float(np.linalg.norm(v))
-            if nv == 0.0:
-                return np.zeros_like(v)
-            h = 1e-7 * (1.0 + xnorm) / nv
-            return mass * v / dtau - (prob.residual(x + h * v) - r) / h
-
-        count = [0]
-
-        def counter(_):
-            count[0] += 1
-
-        op = spla.LinearOperator((prob.size, prob.size), matvec=matvec)
-        pre = spla.LinearOperator((prob.size, prob.size), matvec=self.lu.solve)
-        dx, info = spla.gmres(op, r, M=pre, rtol=self.rtol, atol=0.0,
-                              restart=self.max_krylov, maxiter=1, callback=counter,
-                              callback_type="pr_norm")
-        self.krylov_iterations += count[0]
-        if not np.all(np.isfinite(dx)):
-            return None
-        if info != 0:  # not converged: still a usable inexact Newton step if it got close
-            res = np.linalg.norm(op.matvec(dx) - r) / max(np.linalg.norm(r), 1e-300)
-            if not res <= self.accept:
-                return None
+        dx, its = jfnk_step(self.prob, self.mass, x, r, dtau, self.lu.solve, self.rtol,
+                            self.max_krylov, self.accept)
+        self.krylov_iterations += its
         return dx
+
+
+def jfnk_step(prob, mass, x, r, dtau, precondition, rtol: float, restart: int,
+              accept: float):
+    """(dx, GMRES iterations): one GMRES(``restart``) cycle for (M/dtau - dR/dx) dx = R on
+    the exact Jacobian action (a finite difference of R along the vector), preconditioned by
+    ``precondition(v)``; dx is None when it is not finite, or when GMRES ends above the
+    relative residual ``accept`` (checked with the true residual)."""
+    xnorm = float(np.linalg.norm(x))
+
+    def matvec(v):
+        nv = float(np.linalg.norm(v))
+        if nv == 0.0:
+            return np.zeros_like(v)
+        h = 1e-7 * (1.0 + xnorm) / nv
+        return mass * v / dtau - (prob.residual(x + h * v) - r) / h
+
+    count = [0]
+
+    def counter(_):
+        count[0] += 1
+
+    op = spla.LinearOperator((prob.size, prob.size), matvec=matvec)
+    pre = spla.LinearOperator((prob.size, prob.size), matvec=precondition)
+    dx, info = spla.gmres(op, r, M=pre, rtol=rtol, atol=0.0, restart=restart, maxiter=1,
+                          callback=counter, callback_type="pr_norm")
+    if not np.all(np.isfinite(dx)):
+        return None, count[0]
+    if info != 0:  # not converged: still a usable inexact Newton step if it got close
+        res = np.linalg.norm(op.matvec(dx) - r) / max(np.linalg.norm(r), 1e-300)
+        if not res <= accept:
+            return None, count[0]
+    return dx, count[0]

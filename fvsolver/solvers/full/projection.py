@@ -40,6 +40,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from fvsolver.solvers.full.linear import jfnk_step
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.stepping import pseudo_time
 
@@ -76,7 +77,7 @@ def _columns(n, ny):
     return ucol, rcol
 
 
-def _interp_1d(nyc, faces):
+def interp_1d(nyc, faces):
     """Linear interpolation in xi from nyc coarse to 2 nyc fine columns (centres), or between
     their interior faces."""
     ny = 2 * nyc
@@ -105,7 +106,7 @@ def _interp_1d(nyc, faces):
 
 def _prolongations(n, nyc):
     """(P_cols, P_rows): fine unknowns <- coarse unknowns and fine rows <- coarse rows."""
-    pc, pf = _interp_1d(nyc, False), _interp_1d(nyc, True)
+    pc, pf = interp_1d(nyc, False), interp_1d(nyc, True)
 
     def eye(m):
         return sp.identity(m, format="csr")
@@ -123,15 +124,63 @@ def _prolongations(n, nyc):
 
 
 @dataclass
-class _Level:
+class Level:
+    """One level of a semi-coarsening hierarchy: the matrix, the smoother's groups
+    (rows, unknowns, LU of the block, A[rows]), the transfers (P: coarse -> fine unknowns,
+    R: fine rows -> coarse rows), or the LU of the coarsest matrix."""
+
     A: sp.csr_matrix
-    colour_sets: list  # (rows, unknowns, splu of the blocks, A[rows]) per colour
-    P_cols: sp.csr_matrix | None = None
-    P_rows: sp.csr_matrix | None = None
-    coarse_lu: object = None
+    groups: list
+    P: sp.csr_matrix | None = None
+    R: sp.csr_matrix | None = None
+    lu: object = None
 
 
-class ColumnMultigrid:
+class SemiCoarsening:
+    """The cycle of a hierarchy of :class:`Level` (built by a subclass into ``levels``):
+    multiplicative group smoothing, the coarse correction once (V) or twice (W)."""
+
+    levels: list
+    pre: int = 1
+    post: int = 1
+    gamma: int = 1
+
+    @property
+    def nnz(self) -> int:
+        """Stored entries: matrices and factors (a memory measure)."""
+        tot = 0
+        for lev in self.levels:
+            tot += lev.A.nnz
+            for _, _, lu, _ in lev.groups:
+                tot += lu.L.nnz + lu.U.nnz
+            if lev.lu is not None:
+                tot += lev.lu.L.nnz + lev.lu.U.nnz
+        return tot
+
+    def _smooth(self, lev, x, b, order):
+        for c in order:
+            rows, cols, lu, a_rows = lev.groups[c]
+            x[cols] += lu.solve(b[rows] - a_rows @ x)
+
+    def _cycle(self, i, b):
+        lev = self.levels[i]
+        if lev.lu is not None:
+            return lev.lu.solve(b)
+        x = np.zeros_like(b)
+        order = list(range(len(lev.groups)))
+        for _ in range(self.pre):
+            self._smooth(lev, x, b, order)
+        for _ in range(self.gamma):  # W: the coarse correction twice
+            x += lev.P @ self._cycle(i + 1, lev.R @ (b - lev.A @ x))
+        for _ in range(self.post):
+            self._smooth(lev, x, b, order[::-1])
+        return x
+
+    def __call__(self, b):
+        return self._cycle(0, np.asarray(b, dtype=float))
+
+
+class ColumnMultigrid(SemiCoarsening):
     """The preconditioner: one V-cycle of column-block smoothing and Galerkin semi-coarsening
     in xi, for the matrix A (M/dtau - dR/dx) of an n x ny FullProblem."""
 
@@ -141,9 +190,9 @@ class ColumnMultigrid:
         self.levels = []
         A = sp.csr_matrix(A)
         while True:
-            lev = _Level(A, [])
+            lev = Level(A, [])
             if ny % 2 or ny // 2 < min_ny:
-                lev.coarse_lu = spla.splu(A.tocsc())
+                lev.lu = spla.splu(A.tocsc())
                 self.levels.append(lev)
                 break
             ucol, rcol = _columns(n, ny)
@@ -154,47 +203,12 @@ class ColumnMultigrid:
                 rows = np.nonzero(rcol % colours == c)[0]
                 cols = np.nonzero(ucol % colours == c)[0]
                 sub = bd[rows][:, cols].tocsc()
-                lev.colour_sets.append((rows, cols, spla.splu(sub), A[rows]))
-            lev.P_cols, lev.P_rows = _prolongations(n, ny // 2)
+                lev.groups.append((rows, cols, spla.splu(sub), A[rows]))
+            p_cols, p_rows = _prolongations(n, ny // 2)
+            lev.P, lev.R = p_cols, p_rows.T.tocsr()
             self.levels.append(lev)
-            A = (lev.P_rows.T @ A @ lev.P_cols).tocsr()
+            A = (lev.R @ A @ lev.P).tocsr()
             ny //= 2
-
-    @property
-    def nnz(self) -> int:
-        """Stored entries: matrices, transfer operators and the factors (memory measure)."""
-        tot = 0
-        for lev in self.levels:
-            tot += lev.A.nnz
-            for _, _, lu, _ in lev.colour_sets:
-                tot += lu.L.nnz + lu.U.nnz
-            if lev.coarse_lu is not None:
-                tot += lev.coarse_lu.L.nnz + lev.coarse_lu.U.nnz
-        return tot
-
-    def _smooth(self, lev, x, b, order):
-        for c in order:
-            rows, cols, lu, a_rows = lev.colour_sets[c]
-            r = b[rows] - a_rows @ x
-            x[cols] += lu.solve(r)
-
-    def _cycle(self, i, b):
-        lev = self.levels[i]
-        if lev.coarse_lu is not None:
-            return lev.coarse_lu.solve(b)
-        x = np.zeros_like(b)
-        fwd = list(range(len(lev.colour_sets)))
-        for _ in range(self.pre):
-            self._smooth(lev, x, b, fwd)
-        for _ in range(self.gamma):  # W: the coarse correction twice
-            r = b - lev.A @ x
-            x += lev.P_cols @ self._cycle(i + 1, lev.P_rows.T @ r)
-        for _ in range(self.post):
-            self._smooth(lev, x, b, fwd[::-1])
-        return x
-
-    def __call__(self, b):
-        return self._cycle(0, np.asarray(b, dtype=float))
 
 
 class MultigridLinear:
@@ -241,33 +255,10 @@ class MultigridLinear:
             self._factor(dtau)
         if self.lu is None:
             return None
-        prob, mass = self.prob, self.mass
-        xnorm = float(np.linalg.norm(x))
-
-        def matvec(v):
-            nv = float(np.linalg.norm(v))
-            if nv == 0.0:
-                return np.zeros_like(v)
-            h = 1e-7 * (1.0 + xnorm) / nv
-            return mass * v / dtau - (prob.residual(x + h * v) - r) / h
-
-        count = [0]
-
-        def counter(_):
-            count[0] += 1
-
-        op = spla.LinearOperator((prob.size, prob.size), matvec=matvec)
-        pre = spla.LinearOperator((prob.size, prob.size), matvec=self.lu)
-        dx, info = spla.gmres(op, r, M=pre, rtol=self.rtol, atol=0.0, restart=self.max_krylov,
-                              maxiter=1, callback=counter, callback_type="pr_norm")
-        self.krylov_iterations += count[0]
+        dx, its = jfnk_step(self.prob, self.mass, x, r, dtau, self.lu, self.rtol,
+                            self.max_krylov, self.accept)
+        self.krylov_iterations += its
         self.solves += 1
-        if not np.all(np.isfinite(dx)):
-            return None
-        if info != 0:
-            res = np.linalg.norm(op.matvec(dx) - r) / max(np.linalg.norm(r), 1e-300)
-            if not res <= self.accept:
-                return None
         return dx
 
 
