@@ -1,15 +1,12 @@
 """The block preconditioner of the coupled Newton-Krylov step
 (fvsolver/solvers/full/block_preconditioner.py, docs/projection.md section 4)."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from fvsolver.asymptotic.solution import solve_asymptotic
-from fvsolver.io.case import load_case
-from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time
+from fvsolver.solvers.full import pseudo_time
 from fvsolver.solvers.full.block_preconditioner import (
     BlockPreconditioner,
     krylov_iterations,
@@ -17,18 +14,9 @@ from fvsolver.solvers.full.block_preconditioner import (
     split,
 )
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
-SCENES = {"reference": ("parabola-29deg", None), "asymmetric, I-dependent laws":
-          ("asymmetric-polynomial", None), "reference, Fr = 1": ("parabola-29deg", 1.0)}
+from .scenes import SCENES, scene_problem
 
-
-def _problem(name, ny, n):
-    case = load_case(CASES / SCENES[name][0])
-    fr = case.froude if SCENES[name][1] is None else SCENES[name][1]
-    asym = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
-    prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, fr, case.I_char,
-                       n, ny)
-    return prob, initial_state(prob, asym)
+_problem = scene_problem
 
 
 def _step_matrix(ny, n, dtau=1.0):

@@ -2,15 +2,12 @@
 Newton-Krylov steps reach the coupled solver's discrete solution; the block layout and the
 transfer operators."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from fvsolver.asymptotic.solution import solve_asymptotic
-from fvsolver.io.case import load_case
-from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time
+from fvsolver.solvers.full import pseudo_time
 from fvsolver.solvers.full.projection import (
     ColumnMultigrid,
     MultigridLinear,
@@ -20,18 +17,9 @@ from fvsolver.solvers.full.projection import (
     solve_projection,
 )
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
-SCENES = {"reference": ("parabola-29deg", None), "asymmetric, I-dependent laws":
-          ("asymmetric-polynomial", None), "reference, Fr = 1": ("parabola-29deg", 1.0)}
+from .scenes import SCENES, scene_problem
 
-
-def _problem(name, ny, n):
-    case = load_case(CASES / SCENES[name][0])
-    fr = case.froude if SCENES[name][1] is None else SCENES[name][1]
-    asym = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
-    prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, fr, case.I_char,
-                       n, ny)
-    return prob, initial_state(prob, asym)
+_problem = scene_problem
 
 
 @pytest.mark.parametrize("name", list(SCENES))

@@ -40,7 +40,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fvsolver.solvers.full.linear import jfnk_step
+from fvsolver.solvers.full.linear import Linear, jfnk_step
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.stepping import pseudo_time
 
@@ -211,7 +211,7 @@ class ColumnMultigrid(SemiCoarsening):
             ny //= 2
 
 
-class MultigridLinear:
+class MultigridLinear(Linear):
     """Drop-in for ``fvsolver.solvers.full.linear.Linear``: GMRES on the exact
     (finite-difference) Jacobian action, preconditioned by :class:`ColumnMultigrid` built from the
     coloured Jacobian.
@@ -224,21 +224,10 @@ class MultigridLinear:
                  post: int = 1, cycle: str = "V"):
         if not isinstance(prob, FullProblem):
             raise TypeError("the projection preconditioner needs a FullProblem (whole domain)")
-        self.prob, self.mass = prob, mass
-        self.max_krylov, self.rtol, self.accept = max_krylov, rtol, accept
+        super().__init__(prob, mass, max_krylov=max_krylov, rtol=rtol, accept=accept)
         self.cycle = dict(colours=colours, pre=pre, post=post, cycle=cycle)
-        self.jac = self.lu = None
-        self.dtau = None
-        self.fresh = False
-        self.factorisations = self.jacobians = self.krylov_iterations = 0
         self.solves = 0
         self.max_nnz = 0
-
-    def refresh(self, x, r, dtau):
-        self.jac = self.prob.jacobian(x, r)
-        self.jacobians += 1
-        self.fresh = True
-        self._factor(dtau)
 
     def _factor(self, dtau):
         a = (sp.diags(self.mass / dtau) - self.jac).tocsr()
