@@ -253,12 +253,35 @@ def write_csv(rows, path):
     os.replace(tmp, path)
 
 
+#: the kinds of evidence that a run has no steady state on the branch the solver follows
+SHOWN = ("fold located by pseudo-arclength continuation", "turning point (singular value "
+         "fell along the path)", "overflow (contact lines at the channel's rim)")
+
+
+def evidence_of(message: str) -> str:
+    """What a "no steady state" run's message shows (see docs/numerics.md section 12)."""
+    if "finds a fold of the steady branch" in message:
+        return SHOWN[0]
+    if "channel's rim" in message:
+        return SHOWN[2]
+    if "smallest singular value fell by a factor" in message:
+        return SHOWN[1]
+    return "path stalled, branch regular (the solver's failure)"
+
+
 def write_md(rows, path, args, wall):
     rows = sorted(rows, key=lambda r: r["id"])
     kinds = ["converged", "refused", "no steady state", "silent failure", "hang", "crash"]
     count = {k: sum(r["outcome"] == k for r in rows) for k in kinds}
     exists = len(rows) - count["refused"]
     frac = count["converged"] / exists if exists else math.nan
+    evidence = {}
+    for r in rows:
+        if r["outcome"] == "no steady state":
+            evidence.setdefault(evidence_of(r["message"]), []).append(r["id"])
+    shown = sum(len(v) for k, v in evidence.items() if k in SHOWN)
+    may = exists - shown
+    frac_may = count["converged"] / may if may else math.nan
     lines = [
         "# Robustness: the stability stress test",
         "",
@@ -274,8 +297,20 @@ def write_md(rows, path, args, wall):
         "|---|---|",
         *[f"| {k} | {count[k]} |" for k in kinds],
         "",
-        f"**Converged fraction** of the runs where a steady state may exist (all but the "
-        f"refused): {count['converged']} / {exists} = {100 * frac:.1f} %.",
+        f"Converged: {count['converged']} of the {exists} runs not refused "
+        f"({100 * frac:.1f} %).",
+        "",
+        "The runs without a steady state, by the evidence their message gives (read from the "
+        "message by `evidence_of` in the script):",
+        "",
+        "| evidence | runs | ids |",
+        "|---|---|---|",
+        *[f"| {k} | {len(v)} | {', '.join(str(i) for i in sorted(v))} |"
+          for k, v in sorted(evidence.items())],
+        "",
+        f"**Converged fraction of the runs where a steady state may exist** (not refused, not "
+        f"shown to lack one by a located fold, a falling singular value or an overflow): "
+        f"{count['converged']} / {may} = **{100 * frac_may:.1f} %**.",
         "",
     ]
     notes = ROOT / "docs" / "robustness-notes.md"
