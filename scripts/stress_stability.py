@@ -220,7 +220,7 @@ def execute(run: dict, timeout: float) -> dict:
         out["rc"] = "" if rc is None else rc
         # no machine's paths in the table: the repository as ".", the run folder as OUT
         msg = msg.replace(str(tmp), "OUT").replace(str(ROOT) + "/", "")
-        out["message"] = msg.replace("\n", " ")[:600]
+        out["message"] = msg.replace("\n", " ")[:1500]
         if rc == 0:
             sol = tmp / "solution.nc"
             fails = check_solution(sol, sym, False) if sol.exists() else ["no solution.nc"]
