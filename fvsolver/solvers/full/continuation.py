@@ -175,7 +175,8 @@ def solve_continued(make, target: tuple, x0, half, easy_start, record, stage=Non
                     p0 = start_state[0]
                     p0 = p0.full if isinstance(p0, HalfProblem) else p0
                     ratio, diag = path_diagnosis(p0, start_state[1], p1, x)
-                    diag += rim_diagnosis(p1, x)
+                    rim = rim_diagnosis(p1, x)
+                    diag += rim
                     if arclength and (stage is None or stage.final_grid):
                         from fvsolver.solvers.full.arclength import path_fallback
 
@@ -193,7 +194,10 @@ def solve_continued(make, target: tuple, x0, half, easy_start, record, stage=Non
                             sol.counts["arclength"] = text
                             record.append(at(1.0)[:2])
                             return sol
-                        diag += text
+                        if "finds a fold" in text:  # the fold, not the path's end, says it
+                            diag = rim + text
+                        else:
+                            diag += text
                     last.counts["sigma_min_ratio"] = ratio
                     raise SolverError(
                         f"{first}; continuation from (eps, Fr) = ({eps0:.4g}, {fr0:.4g}) reached "
