@@ -353,7 +353,8 @@ def main():
         for r in runs:
             print(r["id"], r["label"], r["grid"], " ".join(r["sets"]))
         return
-    if args.report:
+    if args.report:  # --timeout/--workers: those the runs had, for the header
+        WALL["s"] = max(args.timeout - 60.0, 0.5 * args.timeout)
         out = Path(args.out)
         with (out / "robustness.csv").open() as fh:
             rows = [dict(r, id=int(r["id"])) for r in csv.DictReader(fh)]
