@@ -112,11 +112,30 @@ PARDISO_MORE_REFINEMENT = 20
 _MKL_RT = []  # the path of mkl_rt found by the first solver (the look-up runs ldconfig)
 
 
+def _mkl_rt_beside_python() -> str | None:
+    """mkl_rt where the mkl wheel puts it (``<prefix>/lib``): pypardiso's own search runs
+    ldconfig and then walks the whole prefix (0.5 s)."""
+    import glob
+    import site
+    import sys
+
+    for base in (sys.prefix, site.USER_BASE or ""):
+        hits = sorted(glob.glob(f"{base}/lib/libmkl_rt.so*")
+                      + glob.glob(f"{base}/lib/libmkl_rt*.dylib"), key=len)
+        if hits:
+            return hits[0]
+    return None
+
+
 def _pardiso_solver(mod):
     if not _MKL_RT:
-        solver = mod.PyPardisoSolver()
-        _MKL_RT.append(solver.libmkl._name)
-        return solver
+        found = os.environ.get("PYPARDISO_MKL_RT") or _mkl_rt_beside_python()
+        if found:
+            _MKL_RT.append(found)
+        else:
+            solver = mod.PyPardisoSolver()
+            _MKL_RT.append(solver.libmkl._name)
+            return solver
     old = os.environ.get("PYPARDISO_MKL_RT")
     os.environ["PYPARDISO_MKL_RT"] = _MKL_RT[0]  # pypardiso's documented override
     try:
