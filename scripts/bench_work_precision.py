@@ -45,6 +45,8 @@ VARIANTS = {"coupled": {"linear": "superlu"},
             "newton-lu": {"sequence": False, "krylov": False, "dtau0": 1e3,
                           "linear": "superlu"},
             "projection": {"linear": "multigrid"}}
+LABELS = {"coupled": "coupled, SuperLU", "coupled-pardiso": "coupled, PARDISO",
+          "newton-lu": "Newton-LU (yardstick)", "projection": "projection (multigrid GMRES)"}
 GRIDS = ["16x4", "32x8", "64x16", "128x32", "256x64"]
 FIELDS = ["scene", "variant", "grid", "N", "status", "wall_s", "wall_min_s", "steps",
           "peak_mb", "width", "depth", "r_fit", "residual", "error"]
@@ -177,13 +179,15 @@ def report(rows: list[dict], machine: str) -> str:
                     xs.append(_num(r["wall_s"]))
                     ys.append(e_r)
             if xs:
-                ax.loglog(xs, ys, "o-", label=variant)
+                ax.loglog(xs, ys, "o-", label=LABELS.get(variant, variant))
         ax.set_title(scene)
         ax.set_xlabel("solver wall time [s]")
         ax.set_ylabel("|width - Richardson extrapolation|")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(f"work-precision, {machine}", fontsize=8)
+    fig.suptitle(f"work-precision: the grids 16x4 ... 256x64 from left to right on each line "
+                 f"(same discrete solution for every method); {machine}, a shared machine",
+                 fontsize=8)
     fig.tight_layout()
     fig.savefig(PNG, dpi=120)
     plt.close(fig)

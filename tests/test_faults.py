@@ -231,6 +231,19 @@ def test_grids_beyond_the_memory_are_refused_before_solving(tmp_path, capsys, mo
     assert main(["check", str(d)]) == 0  # 32 x 8 fits
 
 
+def test_the_memory_estimate_knows_the_half_domain_and_pardiso():
+    f = resources.full_memory_bytes_for
+    # calibrated at the whole-domain 256 x 64 PARDISO run (1.69 GB above the imports)
+    assert f(256, 64, False, True) == pytest.approx(resources.BASE_BYTES + 1.69e9, rel=1e-9)
+    assert f(256, 64, False, False) == pytest.approx(resources.full_memory_bytes(256, 64))
+    for grid in ((128, 32), (512, 128), (1024, 256)):
+        assert f(*grid, True, True) < f(*grid, False, True)  # half the unknowns
+    for grid in ((512, 128), (1024, 256)):  # nested dissection's fill grows more slowly
+        assert f(*grid, True, True) < f(*grid, True, False)
+    # the measured 1024 x 256 half-domain PARDISO run (11.7 GB peak) lies under its estimate
+    assert 11.7e9 < f(1024, 256, True, True) < 2 * 11.7e9
+
+
 def test_the_memory_estimate_grows_like_the_lu_fill():
     small, big = resources.full_memory_bytes(64, 16), resources.full_memory_bytes(128, 32)
     assert 5.0 < (big - resources.BASE_BYTES) / (small - resources.BASE_BYTES) < 7.0

@@ -330,11 +330,30 @@ def _check_resources(resolved: dict) -> None:
     from fvsolver.io.resources import memory_problem
 
     ny, nsigma = resolved["grid"]["ny"], resolved["grid"]["nsigma"]
-    full = (resolved["solver"]["method"] in FULL_METHODS
-            and resolved["channel"]["shape"] != "flat")
-    why = memory_problem(ny, nsigma, full)
+    solver, channel = resolved["solver"], resolved["channel"]
+    full = solver["method"] in FULL_METHODS and channel["shape"] != "flat"
+    linear = "multigrid" if solver["method"] == "projection" else solver.get("linear", "auto")
+    # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
+    half = ny % 2 == 0 and linear != "multigrid" and _symmetric_shape(channel)
+    pardiso = False
+    if full and linear in ("auto", "pardiso"):
+        from fvsolver.io.resources import full_unknowns
+        from fvsolver.solvers.direct import AUTO_PARDISO_MIN_SIZE, available_backends
+
+        rows = full_unknowns(ny, nsigma) / (2 if half else 1)
+        pardiso = rows >= AUTO_PARDISO_MIN_SIZE and "pardiso" in available_backends()
+    why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso)
     if why:
         raise InputError(why, key="grid.ny")
+
+
+def _symmetric_shape(channel: dict) -> bool:
+    """Whether the resolved channel table is a mirror-symmetric shape (the half domain)."""
+    if channel["shape"] in ("parabola", "cosine", "power"):
+        return True
+    if channel["shape"] == "polynomial":
+        return all(v == 0 for v in channel.get("coefficients", [])[1::2])
+    return False
 
 
 def _resolve_channel(table: dict, dimensional: bool) -> dict:

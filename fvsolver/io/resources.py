@@ -16,6 +16,19 @@ i.e. about 27 bytes per LU entry (values, indices, SuperLU's work space, the Jac
 the Krylov vectors beside them). The estimate uses 32 bytes per entry of the fit
 nnz = FILL_COEFF N^FILL_EXPONENT (exact at 256 x 64, slightly above the smaller grids),
 plus the interpreter and its libraries.
+
+With PARDISO (nested dissection) the factors grow almost linearly; measured peaks of whole
+`fvsolver run` processes on 2026-12-15 (docs/performance.md), minus the interpreter:
+
+| grid | domain | factorised unknowns | peak above the imports |
+| --- | --- | --- | --- |
+| 256 x 64 | half (reference) | 32737 | 704 MB |
+| 512 x 128 | half (reference) | 131 000 | 2.69 GB |
+| 1024 x 256 | half (reference) | 524 000 | 11.5 GB |
+| 256 x 64 | whole (asymmetric polynomial) | 65474 | 1.69 GB |
+
+The estimate PARDISO_BYTES_PER_UNKNOWN N (N / 65474)^0.1 is exact at the last row and 1.3-1.5x
+above the others. A symmetric channel with an even ny factorises the half domain (N / 2).
 """
 
 from __future__ import annotations
@@ -82,9 +95,12 @@ def available_memory_bytes() -> float | None:
     return avail
 
 
-def memory_problem(ny: int, nsigma: int, full: bool) -> str | None:
-    """Why the grid cannot run on this machine (a message), or None."""
-    need = full_memory_bytes(ny, nsigma) if full else asymptotic_memory_bytes(ny, nsigma)
+def memory_problem(ny: int, nsigma: int, full: bool, half: bool = False,
+                   pardiso: bool = False) -> str | None:
+    """Why the grid cannot run on this machine (a message), or None; ``half`` and
+    ``pardiso`` as in :func:`full_memory_bytes_for`."""
+    need = (full_memory_bytes_for(ny, nsigma, half, pardiso) if full
+            else asymptotic_memory_bytes(ny, nsigma))
     if full:
         need = max(need, asymptotic_memory_bytes(ny, nsigma))
     have = available_memory_bytes()
@@ -94,8 +110,22 @@ def memory_problem(ny: int, nsigma: int, full: bool) -> str | None:
     return (f"grid.ny = {ny}, grid.nsigma = {nsigma}: {what} would need about "
             f"{_gb(need)} of memory (estimate), more than the {_gb(have)} available on this "
             "machine; allowed: a coarser grid (each halving of ny and nsigma divides the "
-            "full solver's memory by about 6.5)")
+            "full solver's memory by about 4 with PARDISO, 6.5 with SuperLU)")
 
 
 def _gb(b: float) -> str:
     return f"{b / 1e9:.3g} GB" if b >= 1e9 else f"{b / 1e6:.0f} MB"
+
+
+#: PARDISO's bytes per factorised unknown at 65474 unknowns, and the slow growth beyond
+PARDISO_BYTES_PER_UNKNOWN = 1.69e9 / 65474
+PARDISO_GROWTH = 0.1
+
+
+def full_memory_bytes_for(ny: int, nsigma: int, half: bool, pardiso: bool) -> float:
+    """The estimate for the domain and the back-end the solver will use: ``half`` (a
+    symmetric channel, even ny), ``pardiso`` (the factorisation by PARDISO)."""
+    n = full_unknowns(ny, nsigma) / (2.0 if half else 1.0)
+    if pardiso:
+        return BASE_BYTES + PARDISO_BYTES_PER_UNKNOWN * n * (n / 65474.0) ** PARDISO_GROWTH
+    return BASE_BYTES + BYTES_PER_ENTRY * FILL_COEFF * n ** FILL_EXPONENT
