@@ -25,6 +25,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ["parabola-29deg", "lab-parabola-dimensional", "asymmetric-polynomial",
+         "validity-steep-linear", "validity-barker-gray", "validity-lab-like",
          "measured-section"]
 GRIDS = [(32, 8), (64, 16), (128, 32), (256, 64)]
 
@@ -71,6 +72,7 @@ def main():
     ap.add_argument("--out", default=str(ROOT / "docs" / "shipped-cases.md"))
     ap.add_argument("--grids", default=",".join(f"{a}x{b}" for a, b in GRIDS))
     ap.add_argument("--timeout", type=float, default=900.0)
+    ap.add_argument("--cases", default=",".join(CASES), help="comma-separated case names")
     args = ap.parse_args()
     grids = [tuple(int(v) for v in g.split("x")) for g in args.grids.split(",")]
     lines = [
@@ -87,7 +89,7 @@ def main():
         "observed orders of the width and of s_y/b_y from three successive grids.",
         "",
     ]
-    for case in CASES:
+    for case in args.cases.split(","):
         rows = []
         for ny, n in grids:
             row = run(case, ny, n, args.timeout)
