@@ -42,7 +42,14 @@ class SingularMatrix(RuntimeError):
 
 
 def _import_pypardiso():
-    """The pypardiso module, or None (a function, so tests can make it unavailable)."""
+    """The pypardiso module, or None (a function, so tests can make it unavailable). Its
+    import builds a solver, which looks for MKL by walking the whole prefix (0.25 s) unless
+    PYPARDISO_MKL_RT (its documented override) names the library: set it first when the mkl
+    wheel's library lies beside the interpreter."""
+    if "PYPARDISO_MKL_RT" not in os.environ:
+        found = _mkl_rt_beside_python()
+        if found:
+            os.environ["PYPARDISO_MKL_RT"] = found
     try:
         return importlib.import_module("pypardiso")
     except ImportError:
