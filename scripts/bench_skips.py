@@ -7,6 +7,8 @@ cache warm, one warm-up solve first), medians of ``--repeats``; the two answers 
 - Fr = 0: the kernel skips the inertia terms (Fr^2 (u.grad)u); defeated by Fr = 1e-12.
 - N1 = 0: the kernel skips the advective derivative (u.grad)D of the strain rate (the upper-
   convected term of (3.6), the costliest part of the stress); defeated by N1 = 1e-14.
+- N1 = N2 = 0: the problem is reduced to u and the fill level (fvsolver.solvers.full.reduced:
+  v = w = 0, a flat surface and the hydrostatic pressure hold exactly); defeated by N2 = 1e-14.
 - a symmetric channel: the exact half domain (HalfProblem); defeated by symmetry = False.
 - the flat bed: one column (fvsolver.solvers.column); against the 2-D full solver on a
   channel of the same depth would be meaningless (no contact lines), so its absolute time.
@@ -104,6 +106,8 @@ def main() -> int:
          what="Fr = 1e-12")
     pair("N1 = 0 (no (u.grad)D)", ["rheology.N1=0.0"], ["rheology.N1=1e-14"],
          what="N1 = 1e-14")
+    pair("N1 = N2 = 0 (reduced to u and the level)", ["rheology.N1=0.0", "rheology.N2=0.0"],
+         ["rheology.N1=0.0", "rheology.N2=1e-14"], what="N2 = 1e-14")
     pair("symmetric channel (half domain)", [], [], base_changes={},
          defeat_changes={"symmetry": False}, what="symmetry = False")
     lines = [

@@ -10,6 +10,7 @@ from fvsolver.errors import SolverError
 from fvsolver.solvers.full.diagnostics import path_diagnosis, rim_diagnosis
 from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.problem import FullProblem
+from fvsolver.solvers.full.reduced import ReducedProblem, reducible
 from fvsolver.solvers.full.stepping import FullSolution, SolverStopped, pseudo_time
 
 
@@ -60,8 +61,14 @@ class Stage:
 
 def solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=None,
                  **kw) -> FullSolution:
-    """pseudo_time on ``prob``, or on its left half (exact mirror symmetry) when ``half``;
-    the solution (and every state passed on) is always the full one."""
+    """pseudo_time on ``prob``: reduced to u and the fill level when it has no normal
+    stresses (:mod:`fvsolver.solvers.full.reduced`; the full rows are checked at the end),
+    else on its left half (exact mirror symmetry) when ``half``; the solution (and every
+    state passed on) is always the full one."""
+    if reducible(prob) and (kw.get("linear") is None or _direct(kw["linear"])):
+        sol = _solve_reduced(prob, x0, on_good_state, **kw)
+        if sol is not None:
+            return sol
     if not half:
         return pseudo_time(prob, x0, on_good_state=on_good_state, **kw)
     hp = HalfProblem(prob)
@@ -81,6 +88,39 @@ def solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=Non
                        prob.residual_norms(hp.expand(sol.x)), sol.history, sol.wall_time_s,
                        counts=dict(sol.counts, half_domain=True))
     return out
+
+
+def _direct(linear) -> bool:
+    """Whether the linear solver factory is the LU-based one (the reduced problem is small
+    and not a FullProblem: the multigrid preconditioners do not apply to it)."""
+    from fvsolver.solvers.full.linear import Linear
+
+    return linear is Linear or getattr(linear, "func", None) is Linear
+
+
+def _solve_reduced(prob: FullProblem, x0: np.ndarray, on_good_state, **kw):
+    """The reduced solve (N1 = N2 = 0) as a full solution, or None when its expanded state
+    does not satisfy every full row to the tolerance (then the caller solves the full
+    problem). Errors are those of pseudo_time, with the full state."""
+    rp = ReducedProblem(prob)
+    good = None
+    if on_good_state is not None:
+        def good(xr, it):
+            on_good_state(rp.expand(xr), it)
+    try:
+        sol = pseudo_time(rp, rp.restrict(x0), on_good_state=good, **kw)
+    except SolverError as exc:
+        if exc.solution is not None:
+            s = exc.solution
+            exc.solution = FullSolution(prob, rp.expand(s.x), s.iterations, s.residual,
+                                        s.norms, s.history, s.wall_time_s, counts=s.counts)
+        raise
+    x = rp.expand(sol.x)
+    norms = prob.residual_norms(x)
+    if max(norms.values()) > kw.get("tol", 1e-8):
+        return None
+    return FullSolution(prob, x, sol.iterations, max(norms.values()), norms, sol.history,
+                        sol.wall_time_s, counts=dict(sol.counts, reduced=True))
 
 
 #: the easy end of a continuation path: eps at most this, Fr = 0
