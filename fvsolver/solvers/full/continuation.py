@@ -66,28 +66,16 @@ def solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=Non
     else on its left half (exact mirror symmetry) when ``half``; the solution (and every
     state passed on) is always the full one."""
     if reducible(prob) and (kw.get("linear") is None or _direct(kw["linear"])):
-        sol = _solve_reduced(prob, x0, on_good_state, **kw)
-        if sol is not None:
+        sol = _on_subproblem(ReducedProblem(prob), prob, x0, on_good_state, **kw)
+        if max(sol.norms.values()) <= kw.get("tol", 1e-8):  # every full row holds
+            sol.residual = max(sol.norms.values())
+            sol.counts["reduced"] = True
             return sol
     if not half:
         return pseudo_time(prob, x0, on_good_state=on_good_state, **kw)
-    hp = HalfProblem(prob)
-    good = None
-    if on_good_state is not None:
-        def good(xh, it):
-            on_good_state(hp.expand(xh), it)
-    try:
-        sol = pseudo_time(hp, hp.restrict(x0), on_good_state=good, **kw)
-    except SolverError as exc:
-        if exc.solution is not None:
-            s = exc.solution
-            exc.solution = FullSolution(prob, hp.expand(s.x), s.iterations, s.residual,
-                                        s.norms, s.history, s.wall_time_s, counts=s.counts)
-        raise
-    out = FullSolution(prob, hp.expand(sol.x), sol.iterations, sol.residual,
-                       prob.residual_norms(hp.expand(sol.x)), sol.history, sol.wall_time_s,
-                       counts=dict(sol.counts, half_domain=True))
-    return out
+    sol = _on_subproblem(HalfProblem(prob), prob, x0, on_good_state, **kw)
+    sol.counts["half_domain"] = True
+    return sol
 
 
 def _direct(linear) -> bool:
@@ -98,29 +86,25 @@ def _direct(linear) -> bool:
     return linear is Linear or getattr(linear, "func", None) is Linear
 
 
-def _solve_reduced(prob: FullProblem, x0: np.ndarray, on_good_state, **kw):
-    """The reduced solve (N1 = N2 = 0) as a full solution, or None when its expanded state
-    does not satisfy every full row to the tolerance (then the caller solves the full
-    problem). Errors are those of pseudo_time, with the full state."""
-    rp = ReducedProblem(prob)
+def _on_subproblem(sub, prob: FullProblem, x0: np.ndarray, on_good_state, **kw):
+    """pseudo_time on ``sub`` (a HalfProblem or ReducedProblem of ``prob``: ``restrict`` and
+    ``expand`` map the states), as a solution of ``prob`` with the full residual norms;
+    every state passed on and the state of a failure are full ones."""
     good = None
     if on_good_state is not None:
-        def good(xr, it):
-            on_good_state(rp.expand(xr), it)
+        def good(xs, it):
+            on_good_state(sub.expand(xs), it)
     try:
-        sol = pseudo_time(rp, rp.restrict(x0), on_good_state=good, **kw)
+        sol = pseudo_time(sub, sub.restrict(x0), on_good_state=good, **kw)
     except SolverError as exc:
         if exc.solution is not None:
             s = exc.solution
-            exc.solution = FullSolution(prob, rp.expand(s.x), s.iterations, s.residual,
+            exc.solution = FullSolution(prob, sub.expand(s.x), s.iterations, s.residual,
                                         s.norms, s.history, s.wall_time_s, counts=s.counts)
         raise
-    x = rp.expand(sol.x)
-    norms = prob.residual_norms(x)
-    if max(norms.values()) > kw.get("tol", 1e-8):
-        return None
-    return FullSolution(prob, x, sol.iterations, max(norms.values()), norms, sol.history,
-                        sol.wall_time_s, counts=dict(sol.counts, reduced=True))
+    x = sub.expand(sol.x)
+    return FullSolution(prob, x, sol.iterations, sol.residual, prob.residual_norms(x),
+                        sol.history, sol.wall_time_s, counts=dict(sol.counts))
 
 
 #: the easy end of a continuation path: eps at most this, Fr = 0

@@ -231,15 +231,9 @@ class FullProblem:
         for members, rows, owners in self.pattern():
             if rows.size == 0:
                 continue
-            dx = 1e-7 * scale[members]
-            xp = x.copy()
-            xp[members] += dx
-            dr = self.residual(xp) - r0
-            step = np.zeros(self.size)
-            step[members] = dx
             rows_all.append(rows)
             cols_all.append(owners)
-            vals_all.append(dr[rows] / step[owners])
+            vals_all.append(self.coloured_entries(x, r0, scale, members, rows, owners))
         for name in ("yl", "yr"):
             col = self.offsets[name][0]
             dx = 1e-7 * scale[col]
@@ -266,6 +260,16 @@ class FullProblem:
         nz = vals != 0.0  # rows within reach that the unknown does not touch
         jac = sp.coo_matrix((vals[nz], (rows[nz], cols[nz])), shape=(self.size, self.size))
         return jac.tocsc()
+
+    def coloured_entries(self, x, r0, scale, members, rows, owners) -> np.ndarray:
+        """dR[rows]/dx[owners] by one forward difference of the colour ``members`` (step
+        1e-7 times their ``scale``; r0 = R(x))."""
+        dx = 1e-7 * scale[members]
+        xp = x.copy()
+        xp[members] += dx
+        step = np.zeros(self.size)
+        step[members] = dx
+        return (self.residual(xp) - r0)[rows] / step[owners]
 
     def constraint_gradient(self, x: np.ndarray) -> np.ndarray:
         """d(constraint)/d(u, s); zero elsewhere (y_l, y_r are differenced)."""

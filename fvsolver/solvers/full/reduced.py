@@ -95,16 +95,10 @@ class ReducedProblem:
             keep = grows < self.nu  # x-momentum rows only (the constraint exactly, below)
             if not np.any(keep):
                 continue
-            dx = 1e-7 * scale[members]
-            xp = x.copy()
-            xp[members] += dx
-            dr = f.residual(xp) - rfull
-            step = np.zeros(f.size)
-            step[members] = dx
             rr, oo = grows[keep], owners[keep]
             rows_all.append(rr)
             cols_all.append(oo)
-            vals_all.append(dr[rr] / step[oo])
+            vals_all.append(f.coloured_entries(x, rfull, scale, members, rr, oo))
         g = f.constraint_gradient(x)[a_u:b_u]
         nz = np.nonzero(g)[0]
         rows_all.append(np.full(nz.size, self.nu))
