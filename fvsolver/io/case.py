@@ -275,7 +275,6 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
         raise InputError(f"{resolved['grid']['ny']} is not allowed; allowed: ny >= 4 "
                          "(ny = 1 only for the flat bed)", key="grid.ny")
 
-    _check_resources(resolved)
 
     rheo_table = data.get("rheology", {})
     for key in rheo_table:
@@ -306,6 +305,7 @@ def _derive(settings: CaseSettings, rheology: Rheology, directory: Path, file: s
         i_char_note = ("I0 of (4.13): mu1(I) = tan(theta) has no root, so (3.15) cannot "
                        "define the scale")
     channel_input = make_channel(settings.channel.parameters(), dimensional, directory)
+    _check_resources(settings, channel_input.symmetric)
     if dimensional:
         if settings.channel.shape == "flat":
             raise InputError("'flat' has no width scale; use it in a dimensionless case",
@@ -325,19 +325,19 @@ def _derive(settings: CaseSettings, rheology: Rheology, directory: Path, file: s
                 I_char_note=i_char_note)
 
 
-def _check_resources(resolved: dict) -> None:
-    """Refuse a grid whose estimated memory exceeds what this machine has (before solving)."""
-    from fvsolver.io.resources import memory_problem
+def _check_resources(settings: CaseSettings, symmetric: bool) -> None:
+    """Refuse a grid whose estimated memory exceeds what this machine has (before solving),
+    for the domain and the factorisation the full solver will use."""
+    from fvsolver.io.resources import full_unknowns, memory_problem
 
-    ny, nsigma = resolved["grid"]["ny"], resolved["grid"]["nsigma"]
-    solver, channel = resolved["solver"], resolved["channel"]
-    full = solver["method"] in FULL_METHODS and channel["shape"] != "flat"
-    linear = "multigrid" if solver["method"] == "projection" else solver.get("linear", "auto")
+    ny, nsigma = settings.grid.ny, settings.grid.nsigma
+    solver = settings.solver
+    full = solver.method in FULL_METHODS and settings.channel.shape != "flat"
+    linear = "multigrid" if solver.method == "projection" else solver.linear
     # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
-    half = ny % 2 == 0 and linear != "multigrid" and _symmetric_shape(channel)
+    half = ny % 2 == 0 and linear != "multigrid" and symmetric
     pardiso = False
     if full and linear in ("auto", "pardiso"):
-        from fvsolver.io.resources import full_unknowns
         from fvsolver.solvers.direct import AUTO_PARDISO_MIN_SIZE, available_backends
 
         rows = full_unknowns(ny, nsigma) / (2 if half else 1)
@@ -345,15 +345,6 @@ def _check_resources(resolved: dict) -> None:
     why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso)
     if why:
         raise InputError(why, key="grid.ny")
-
-
-def _symmetric_shape(channel: dict) -> bool:
-    """Whether the resolved channel table is a mirror-symmetric shape (the half domain)."""
-    if channel["shape"] in ("parabola", "cosine", "power"):
-        return True
-    if channel["shape"] == "polynomial":
-        return all(v == 0 for v in channel.get("coefficients", [])[1::2])
-    return False
 
 
 def _resolve_channel(table: dict, dimensional: bool) -> dict:
