@@ -61,7 +61,8 @@ def worker(out, ny, n, calls):
     rx, ry, rz, rc = (np.empty((n, ny)), np.empty((n, ny - 1)), np.empty((n, ny)),
                       np.empty((n, ny)))
     edges = np.empty(2)
-    args = (f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f, prob.epsilon,
+    lattice = (b_f, by_f, prob.xi_lattice) if hasattr(prob, "xi_lattice") else (b_f, by_f)
+    args = (f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], *lattice, prob.epsilon,
             prob.tan_theta, prob.fr2, *prob.laws, prob.I_char, prob.delta, prob.has_n1, 0, 0.0,
             rx, ry, rz, rc, edges)
     kernel = kfull.residual

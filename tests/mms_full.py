@@ -258,24 +258,30 @@ class Manufactured:
         return sum(self.contributions(y, z).values())
 
     # ---- sources and exact values on a discrete grid ----------------------------------------
-    def lattice_points(self, kk, jj, n, ny):
-        """(y, z) of lattice points (kk, jj) of the exact geometry (arrays broadcast)."""
+    def lattice_points(self, kk, jj, n, ny, a=0.0):
+        """(y, z) of lattice points (kk, jj) of the exact geometry (arrays broadcast); the
+        columns clustered toward the contact lines with strength ``a``: xi = zeta -
+        a sin(2 pi zeta) / (2 pi) at zeta = jj / (2 ny) (written here from the docs, not
+        imported, so that the test checks the package's column map too)."""
         kk, jj = np.meshgrid(np.asarray(kk), np.asarray(jj), indexing="ij")
-        y = self.y_left + (self.y_right - self.y_left) * jj / (2 * ny)
+        zeta = jj / (2 * ny)
+        xi = zeta - a * np.sin(2 * np.pi * zeta) / (2 * np.pi)
+        y = self.y_left + (self.y_right - self.y_left) * xi
         b = self.channel.b(y)
         return y, b + kk / (2 * n) * (self.s(y) - b)
 
-    def equation_points(self, n, ny) -> dict:
+    def equation_points(self, n, ny, a=0.0) -> dict:
         """(y, z) where the x-, y- and z-momentum equations live."""
         kc, jc = 2 * np.arange(n) + 1, 2 * np.arange(ny) + 1
         kf, jf = 2 * np.arange(n - 1) + 2, 2 * np.arange(ny - 1) + 2
         kz = np.append(kf, 2 * n - 1)  # the top half cell at the top centre
-        return {"x": self.lattice_points(kc, jc, n, ny), "y": self.lattice_points(kc, jf, n, ny),
-                "z": self.lattice_points(kz, jc, n, ny)}
+        return {"x": self.lattice_points(kc, jc, n, ny, a),
+                "y": self.lattice_points(kc, jf, n, ny, a),
+                "z": self.lattice_points(kz, jc, n, ny, a)}
 
-    def sources(self, n, ny) -> dict:
+    def sources(self, n, ny, a=0.0) -> dict:
         """Minus the continuous residual at each discrete equation's point."""
-        pts = self.equation_points(n, ny)
+        pts = self.equation_points(n, ny, a)
         return {c: -self.momentum(*pts[c])[..., i] for i, c in enumerate("xyz")}
 
     def shares(self, n, ny) -> dict:
@@ -289,16 +295,16 @@ class Manufactured:
                 out[t][i] = float(np.max(np.abs(parts[t][..., i])) / total)
         return {t: tuple(v) for t, v in out.items()}
 
-    def exact_state(self, n, ny) -> dict:
+    def exact_state(self, n, ny, a=0.0) -> dict:
         """Exact u, v, w, p, s, y_l, y_r where the unknowns live."""
         kc, jc = 2 * np.arange(n) + 1, 2 * np.arange(ny) + 1
         kf, jf = 2 * np.arange(n - 1) + 2, 2 * np.arange(ny - 1) + 2
-        yc = self.y_left + (self.y_right - self.y_left) * (np.arange(ny) + 0.5) / ny
-        return {"u": self.val("u", *self.lattice_points(kc, jc, n, ny)),
-                "p": self.val("p", *self.lattice_points(kc, jc, n, ny)),
-                "v": self.val("v", *self.lattice_points(kc, jf, n, ny)),
-                "w": self.val("w", *self.lattice_points(kf, jc, n, ny)),
-                "s": self.s(yc), "yl": self.y_left, "yr": self.y_right}
+        yc, _ = self.lattice_points([0], jc, n, ny, a)
+        return {"u": self.val("u", *self.lattice_points(kc, jc, n, ny, a)),
+                "p": self.val("p", *self.lattice_points(kc, jc, n, ny, a)),
+                "v": self.val("v", *self.lattice_points(kc, jf, n, ny, a)),
+                "w": self.val("w", *self.lattice_points(kf, jc, n, ny, a)),
+                "s": self.s(yc[0]), "yl": self.y_left, "yr": self.y_right}
 
     def flux(self) -> float:
         """int int u dz dy = L int_0^1 h(xi) dxi * int_0^1 u dsigma, by Gauss-Legendre."""

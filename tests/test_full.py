@@ -39,19 +39,21 @@ SCENES = {
 }
 
 
+@pytest.mark.parametrize("clustering", [0.0, 0.6])
 @pytest.mark.parametrize("name", list(SCENES))
-def test_kernel_residual_equals_numpy_reference(name, rng):
+def test_kernel_residual_equals_numpy_reference(name, clustering, rng):
     channel, n1, n2, fr, eps = SCENES[name]
     rh = _rheology(n1, n2)
     ich = rh.characteristic_inertial_number(THETA)
     asym = solve_asymptotic(channel, rh, THETA, eps, ich)
-    prob = FullProblem(channel, rh, THETA, eps, fr, ich, 4, 6, delta=1e-3)
+    prob = FullProblem(channel, rh, THETA, eps, fr, ich, 4, 6, delta=1e-3,
+                       clustering=clustering)
     x = _perturbed(prob, asym, rng)
     got = prob.blocks(x)
     f = prob.unpack(x)
     ref = reference_residual(f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"],
                              channel=channel, rheology=rh, theta=THETA, eps=eps, froude=fr,
-                             i_char=ich, delta=1e-3)
+                             i_char=ich, delta=1e-3, clustering=clustering)
     for key in ("x", "y", "z", "c", "edges"):
         scale = max(1.0, np.max(np.abs(ref[key])))
         np.testing.assert_allclose(got[key], ref[key], rtol=0, atol=1e-12 * scale, err_msg=key)
@@ -82,19 +84,27 @@ def test_coloured_jacobian_equals_dense_finite_differences(rng):
     np.testing.assert_allclose(jac[crow], dense[crow], rtol=0, atol=1e-6)
 
 
-def test_well_balanced_rectilinear_state_on_an_asymmetric_base(rng):
-    """Design fact 1: N2 = 0, I-dependent N1, Fr > 0, asymmetric base -> v = w = 0, s flat."""
-    rh = _rheology({"law": "linear", "a": 0.08, "b": 0.02}, 0.0)
+@pytest.mark.parametrize("clustering", [0.0, 0.7])
+def test_well_balanced_rectilinear_state_on_an_asymmetric_base(rng, clustering):
+    """Design fact 1: N2 = 0, I-dependent N1, Fr > 0, asymmetric base -> v = w = 0, s flat
+    (uniform and clustered columns). N1 saturates (mu1/C >= tan(theta) at every I: an
+    admissible law, design fact 8): N1 linear in I has no steady state, which the clustered
+    columns' thin edge cells see and the uniform 16 columns do not."""
+    rh = _rheology({"law": "saturating", "a": 0.08, "b": 0.02, "I_s": 2.0}, 0.0)
     ich = rh.characteristic_inertial_number(THETA)
     channel = Polynomial(ASYMMETRIC)
     eps = 0.1
     asym = solve_asymptotic(channel, rh, THETA, eps, ich)
-    prob = FullProblem(channel, rh, THETA, eps, 1.5, ich, 8, 16)
+    prob = FullProblem(channel, rh, THETA, eps, 1.5, ich, 8, 16, clustering=clustering)
     x0 = initial_state(prob, asym)
     f = prob.unpack(x0)  # start away from the answer: secondary flow and a tilted surface
-    f["v"][:] = 0.1 * eps * rng.standard_normal(f["v"].shape)
-    f["w"][:] = 0.1 * eps**2 * rng.standard_normal(f["w"].shape)
-    f["s"][:] += 0.02 * np.linspace(-1, 1, prob.ny)
+    # perturbations in proportion to the local depth (fixed sizes would swamp or empty the
+    # thin clustered edge cells)
+    h = f["s"] - channel.b(prob.centres(f["yl"], f["yr"]))
+    hf = 0.5 * (h[1:] + h[:-1]) / h.max()
+    f["v"][:] = 0.1 * eps * hf * rng.standard_normal(f["v"].shape)
+    f["w"][:] = 0.1 * eps**2 * h / h.max() * rng.standard_normal(f["w"].shape)
+    f["s"][:] += 0.1 * h * np.linspace(-1, 1, prob.ny)
     sol = pseudo_time(prob, x0, tol=1e-12, max_iter=60)
     st = sol.state
     umax = st["u"].max()
@@ -121,13 +131,13 @@ def test_nonzero_n2_drives_a_secondary_flow_and_a_raised_centre():
     assert w_centre < 0  # N2 < 0: the vortices go down at the centre (design fact 3)
 
 
-def _mms_solve(m, n, ny, max_iter=40):
+def _mms_solve(m, n, ny, max_iter=40, a=0.0):
     from .mms_full import DELTA, EPS, FROUDE
     from .mms_full import THETA as MTHETA
 
-    ex = m.exact_state(n, ny)
+    ex = m.exact_state(n, ny, a)
     prob = FullProblem(m.channel, m.rheology, MTHETA, EPS, FROUDE, 1.0, n, ny, DELTA,
-                       flux_target=m.flux(), sources=m.sources(n, ny))
+                       flux_target=m.flux(), sources=m.sources(n, ny, a), clustering=a)
     # the strong secondary flow (max v = 0.35 max u) is out of reach from v = w = 0 in 40
     # tries: start at the exact fields, so the test measures the discrete fixed point
     x0 = prob.pack(ex["u"], ex["v"], ex["w"], ex["p"], ex["s"], ex["yl"], ex["yr"])
@@ -141,9 +151,10 @@ def _mms_solve(m, n, ny, max_iter=40):
 MMS_GRIDS = ((16, 8), (32, 16), (64, 32))  # (ny, nsigma)
 
 
-def mms_orders(m, max_iter=40) -> tuple[list, dict]:
-    """Max-norm errors on MMS_GRIDS and the observed orders between successive grids."""
-    errs = [_mms_solve(m, n, ny, max_iter) for ny, n in MMS_GRIDS]
+def mms_orders(m, max_iter=40, a=0.0) -> tuple[list, dict]:
+    """Max-norm errors on MMS_GRIDS and the observed orders between successive grids
+    (columns clustered toward the contact lines with strength ``a``)."""
+    errs = [_mms_solve(m, n, ny, max_iter, a) for ny, n in MMS_GRIDS]
     orders = {key: [math.log2(errs[i][key] / errs[i + 1][key]) for i in range(2)]
               for key in errs[0]}
     return errs, orders
@@ -158,6 +169,32 @@ def test_manufactured_solution_converges_at_second_order():
     errs, orders = mms_orders(manufactured())
     for key, (first, last) in orders.items():
         assert first >= 1.75 and last >= 1.8, (key, orders[key], [e[key] for e in errs])
+
+
+def test_manufactured_solution_converges_at_second_order_on_clustered_columns():
+    """The same on columns clustered toward the contact lines (a = 0.7: the edge columns
+    0.18 times as wide as the central ones). Measured: every field's order >= 1.87 between
+    32x16 and 64x32 except v, which is pre-asymptotic here (1.75, 1.79; on 32x16 ... 128x64
+    1.79, 1.82: the slow test below holds the uniform grid's thresholds there)."""
+    from .mms_full import manufactured
+
+    errs, orders = mms_orders(manufactured(), a=0.7)
+    for key, (first, last) in orders.items():
+        assert first >= 1.7 and last >= 1.78, (key, orders[key], [e[key] for e in errs])
+        if key != "v":
+            assert first >= 1.75 and last >= 1.8, (key, orders[key], [e[key] for e in errs])
+
+
+@pytest.mark.slow
+def test_manufactured_solution_on_clustered_columns_finer_grids():
+    """a = 0.7 on 32x16, 64x32, 128x64: order >= 1.75 then >= 1.8 for every field, v too."""
+    from .mms_full import manufactured
+
+    m = manufactured()
+    errs = [_mms_solve(m, n, ny, 40, 0.7) for ny, n in ((32, 16), (64, 32), (128, 64))]
+    for key in errs[0]:
+        first, last = (math.log2(errs[i][key] / errs[i + 1][key]) for i in range(2))
+        assert first >= 1.75 and last >= 1.8, (key, first, last)
 
 
 def test_manufactured_solution_sees_every_term():
@@ -274,9 +311,11 @@ def test_converged_state_does_not_depend_on_the_pseudo_time_step_or_the_linear_s
         np.testing.assert_allclose(other.x, a.x, rtol=0, atol=1e-9)
 
 
-def test_conservation_cross_stream_flux_and_constraints():
+@pytest.mark.parametrize("clustering", [0.0, 0.7])
+def test_conservation_cross_stream_flux_and_constraints(clustering):
     rh = _rheology()
-    sol = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11)
+    sol = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11,
+                     clustering=clustering)
     prob = sol.problem
     st = sol.state
     q = prob.cross_stream_flux(sol.x)
@@ -286,15 +325,18 @@ def test_conservation_cross_stream_flux_and_constraints():
     # area control with the area of that solution returns the same state
     area = prob.area_of(sol.x)
     sol_a = solve_full(Parabola(), rh, THETA, 0.09, ny=16, nsigma=8, tol=1e-11,
-                       control="area", area=area)
+                       control="area", area=area, clustering=clustering)
     assert sol_a.problem.area_of(sol_a.x) == pytest.approx(area, abs=1e-12)
     np.testing.assert_allclose(sol_a.x, sol.x, rtol=0, atol=1e-8)
 
 
-def test_symmetric_channel_gives_a_mirror_symmetric_solution_and_the_half_domain_agrees():
+@pytest.mark.parametrize("clustering", [0.0, 0.7])
+def test_symmetric_channel_gives_a_mirror_symmetric_solution_and_the_half_domain_agrees(
+        clustering):
     whole = solve_full(Parabola(), _rheology(), THETA, 0.09, ny=16, nsigma=8, tol=1e-11,
-                       symmetry=False)
-    half = solve_full(Parabola(), _rheology(), THETA, 0.09, ny=16, nsigma=8, tol=1e-11)
+                       symmetry=False, clustering=clustering)
+    half = solve_full(Parabola(), _rheology(), THETA, 0.09, ny=16, nsigma=8, tol=1e-11,
+                      clustering=clustering)
     assert half.counts.get("half_domain") and not whole.counts.get("half_domain")
     st = whole.state  # the whole-domain solve finds the symmetry by itself ...
     assert st["yl"] == pytest.approx(-st["yr"], abs=1e-12)

@@ -40,6 +40,7 @@ def test_residual_into_with_dirty_work_arrays_is_the_fresh_residual(rng, n1, fro
                               np.empty((n, ny)))
             edges = np.empty(2)
             args = (f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f,
+                    prob.xi_lattice,
                     prob.epsilon, prob.tan_theta, prob.fr2, *prob.laws, prob.I_char,
                     prob.delta, prob.has_n1, control, 0.3, rx, ry, rz, rc, edges)
             q = kfull.residual_into(*args, work, small) if into else kfull.residual(*args)

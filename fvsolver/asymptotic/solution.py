@@ -28,6 +28,7 @@ from scipy.integrate import IntegrationWarning, quad
 from scipy.optimize import brentq
 
 from fvsolver.errors import PhysicsError
+from fvsolver.model import columns
 from fvsolver.model.channel import Channel
 from fvsolver.model.rheology import Rheology, SteadyState
 
@@ -190,19 +191,20 @@ class Asymptotic:
         return self.K * h**2.5 * (1.5 * self.N2 * (by - sy) - 1.2 * self.C * sy)
 
     # ---- grid ------------------------------------------------------------------------------
-    def grid(self, ny: int, nsigma: int) -> Grid:
-        """Cell centres across the wetted width and through the depth."""
-        dy = (self.y_right - self.y_left) / ny
-        y = self.y_left + (np.arange(ny) + 0.5) * dy
-        sigma = (np.arange(nsigma) + 0.5) / nsigma
-        return self.grid_at(y, sigma)
+    def grid(self, ny: int, nsigma: int, clustering: float = 0.0) -> Grid:
+        """Cell centres across the wetted width and through the depth, the columns at the
+        full solver's xi centres (:mod:`fvsolver.model.columns`)."""
+        xi = columns.centres(ny, clustering)
+        return self.grid_at(self.y_left + self.width * xi, (np.arange(nsigma) + 0.5) / nsigma,
+                            xi=xi)
 
-    def grid_at(self, y: np.ndarray, sigma: np.ndarray) -> Grid:
-        return Grid(y=y, sigma=sigma, b=self.channel.b(y), s=self.s(y))
+    def grid_at(self, y: np.ndarray, sigma: np.ndarray, xi: np.ndarray | None = None) -> Grid:
+        return Grid(y=y, sigma=sigma, b=self.channel.b(y), s=self.s(y), xi=xi)
 
-    def fields(self, ny: int, nsigma: int) -> tuple[Grid, dict[str, np.ndarray]]:
+    def fields(self, ny: int, nsigma: int,
+               clustering: float = 0.0) -> tuple[Grid, dict[str, np.ndarray]]:
         """All output fields on the (sigma, y) cell centres, with v = eps v1, w = eps^2 w2."""
-        return self.fields_at(self.grid(ny, nsigma))
+        return self.fields_at(self.grid(ny, nsigma, clustering))
 
     def fields_at(self, g: Grid) -> tuple[Grid, dict[str, np.ndarray]]:
         """All output fields on any (sigma, y) grid ``g``."""
@@ -250,6 +252,9 @@ class Grid:
     sigma: np.ndarray
     b: np.ndarray
     s: np.ndarray
+    #: the columns' wetted-width coordinate (y - y_left) / (y_right - y_left), exactly as the
+    #: solver placed them (None: not a wetted-width grid)
+    xi: np.ndarray | None = None
 
     @property
     def z(self) -> np.ndarray:

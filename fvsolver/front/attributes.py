@@ -17,6 +17,7 @@ from fvsolver.io import netcdf
 from fvsolver.io.atomic import atomic_write
 from fvsolver.io.case import DICT_CASE, Case
 from fvsolver.io.toml_writer import dump_toml
+from fvsolver.model import columns
 
 log = logging.getLogger(__name__)
 
@@ -93,18 +94,20 @@ def full_attributes(case: Case, sol, grid, command: str = "run") -> dict:
     st = sol.state
     attrs = case_attributes(case, command)
     a = sol.asymptotic
-    r_fit = float(np.polyfit(grid.b, grid.s, 1)[0])
+    r_fit = columns.surface_ratio_fit(grid.xi, grid.b, grid.s)
+    r_mid = columns.surface_ratio_fit(grid.xi, grid.b, grid.s, band=columns.CENTRAL_BAND)
     attrs.update(
         I_char=case.I_char, I0=case.steady.I0, C=float(case.rheology.C(case.steady.I0)),
         surface_ratio=float(case.rheology.surface_ratio(case.steady.I0)),
-        surface_ratio_fit=r_fit, width=float(st["yr"] - st["yl"]), y_left=float(st["yl"]),
+        surface_ratio_fit=r_fit, surface_ratio_fit_central=r_mid, width=float(st["yr"] - st["yl"]), y_left=float(st["yl"]),
         y_right=float(st["yr"]), flux=sol.problem.flux(sol.x),
         area=sol.problem.area_of(sol.x), iterations=sol.iterations, residual=sol.residual,
         wall_time_s=sol.wall_time_s,
         asymptotic_width=a.width, asymptotic_fill_level=a.fill_level,
         solver=("full: staggered finite volumes on the terrain-following (xi, sigma) grid, "
                 "implicit pseudo-time stepping (JFNK, LU-preconditioned), grid sequencing"),
-        coarse_grids=str(sol.counts.get("coarse_grids", [])))
+        coarse_grids=str(sol.counts.get("coarse_grids", [])),
+        column_clustering=sol.problem.clustering)
     for k, v in sol.norms.items():
         attrs[f"residual_{k.replace(' ', '_').replace('-', '_')}"] = v
     if case.scales is not None:

@@ -20,8 +20,8 @@ def differences(sol_grid, full_fields, asym: Asymptotic) -> tuple[dict, dict]:
     """Full minus asymptotic at equal (xi, sigma): the same relative position in each
     solution's own wetted section. Returns the difference fields and scalar measures."""
     ny = sol_grid.y.size
-    xi = (np.arange(ny) + 0.5) / ny
-    ga = asym.grid_at(asym.y_left + asym.width * xi, sol_grid.sigma)
+    xi = sol_grid.xi if sol_grid.xi is not None else (np.arange(ny) + 0.5) / ny
+    ga = asym.grid_at(asym.y_left + asym.width * xi, sol_grid.sigma, xi=xi)
     _, fa = asym.fields_at(ga)
     diff = {k: full_fields[k] - fa[k] for k in ("u", "v", "w", "p")}
     scalars = {}
@@ -54,7 +54,7 @@ def run_compare(case: Case, out: Path, figures: bool | None = None) -> None:
         attrs["surface_ratio_difference"] = attrs["surface_ratio_fit"] - attrs["surface_ratio"]
         attrs["width_difference"] = attrs["width"] - asym.width
     path = netcdf.write_fields(out / "difference.nc", grid.y, grid.sigma, grid.b, grid.s,
-                               diff, attrs)
+                               diff, attrs, xi=grid.xi)
     for k, v in scalars.items():
         log.info(f"compare: {k} = {v:.4g}")
     if sol is not None:

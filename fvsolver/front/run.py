@@ -34,10 +34,10 @@ def run_asymptotic(case: Case, out: Path, figures: bool | None = None) -> Asympt
     (``figures``: default ``[output] figures``)."""
     t0 = time.perf_counter()
     sol = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
-    grid, fields = sol.fields(case.ny, case.nsigma)
+    grid, fields = sol.fields(case.ny, case.nsigma, case.clustering)
     attrs = asymptotic_attributes(case, sol)
     path = netcdf.write_fields(out / "asymptotic.nc", grid.y, grid.sigma, grid.b, grid.s,
-                               fields, attrs)
+                               fields, attrs, xi=grid.xi)
     log.info(f"asymptotic: I0 = {sol.I0:.6g}, C = {sol.C:.6g}, r = {sol.r:.6g}, "
              f"width = {sol.width:.6g}, contact lines [{sol.y_left:.6g}, {sol.y_right:.6g}], "
              f"flux = {sol.flux:.12g}")
@@ -84,7 +84,7 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
     tol = settings.tol
     prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
                        case.I_char, case.nsigma, case.ny, settings.delta, settings.control,
-                       settings.area)
+                       settings.area, clustering=settings.clustering)
     restart_path = out / "restart.nc"
     identity = case_identity(case)
     history = case_attributes(case)["history"]
@@ -209,7 +209,7 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
         log.info(f"note: the given start led nowhere ({sol.counts['fresh_start_after'][:300]}); "
                  "the solution comes from a fresh start (the asymptotic solution)")
     path = netcdf.write_fields(out / "solution.nc", grid.y, grid.sigma, grid.b, grid.s, fields,
-                               attrs)
+                               attrs, xi=grid.xi)
     log.info(f"full: {sol.iterations} steps on the final grid, max residual {sol.residual:.3e}, "
              f"{sol.wall_time_s:.2f} s; contact lines [{attrs['y_left']:.6g}, "
              f"{attrs['y_right']:.6g}], s_y/b_y fit {attrs['surface_ratio_fit']:.4f} "

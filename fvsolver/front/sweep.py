@@ -34,6 +34,7 @@ from fvsolver.io.case import load_case
 from fvsolver.io.figures import streamfunction
 from fvsolver.io.netcdf import read
 from fvsolver.io.schema import parse_override
+from fvsolver.model import columns
 
 log = logging.getLogger(__name__)
 
@@ -161,13 +162,15 @@ def comparison(full, asym) -> dict:
     eps = asym.epsilon
     psi = streamfunction(grid.z, fields["v"]) / eps
     ny = grid.y.size
-    ga = asym.grid_at(asym.y_left + asym.width * (np.arange(ny) + 0.5) / ny, grid.sigma)
+    ga = asym.grid_at(asym.y_left + asym.width * grid.xi, grid.sigma)
     right = slice(ny // 2, ny)
     psi_a = asym.psi(np.broadcast_to(ga.y, ga.z.shape), ga.z)
     out = {f"full_{k}": v for k, v in scalars.items()}
     out.update(full_width=float(st["yr"] - st["yl"]), full_y_left=float(st["yl"]),
                full_y_right=float(st["yr"]),
-               full_surface_ratio_fit=float(np.polyfit(grid.b, grid.s, 1)[0]),
+               full_surface_ratio_fit=columns.surface_ratio_fit(grid.xi, grid.b, grid.s),
+               full_surface_ratio_fit_central=columns.surface_ratio_fit(
+                   grid.xi, grid.b, grid.s, band=columns.CENTRAL_BAND),
                full_psi_over_eps_max_right=float(psi[:, right].max()),
                full_psi_over_eps_min_right=float(psi[:, right].min()),
                asymptotic_psi1_max_right=float(psi_a[:, right].max()),

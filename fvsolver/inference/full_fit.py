@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from fvsolver.errors import InputError, SolverError
+from fvsolver.model import columns
 from fvsolver.model.channel import Table
 from fvsolver.model.rheology import make_rheology
 from fvsolver.model.scales import dimensional_scales, nondimensionalise
@@ -193,7 +194,7 @@ def full_model_fit(y, s, b, params: dict, rheology: dict, est, n1: float | None,
         "full_solves": model.solves,
         "rheology": {k: v for k, v in model.rheology_table.items()},
         "contact_left_m": float(sol.y_left * sc.W), "contact_right_m": float(sol.y_right * sc.W),
-        "surface_ratio_fit": float(np.polyfit(fitted.b, fitted.s, 1)[0]),
+        "surface_ratio_fit": columns.surface_ratio_fit(fitted.xi, fitted.b, fitted.s),
     }
     if fit_area:
         rec["area_m2"] = float(x[1])

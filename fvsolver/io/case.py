@@ -91,6 +91,10 @@ class Case:
     def nsigma(self) -> int:
         return self.settings.grid.nsigma
 
+    @property
+    def clustering(self) -> float:
+        return self.settings.grid.clustering
+
     def with_overrides(self, overrides: Mapping[str, Any] | Iterable[str]) -> Case:
         """The same case with more overrides (``{"grid.ny": 64}`` or ``["grid.ny=64"]``),
         validated afresh; they come after the case's own, and ``history`` records them all."""
@@ -106,7 +110,7 @@ class Case:
         linear = "multigrid" if s.method == "projection" else s.linear
         return SolverSettings(tol=s.tolerance, max_iter=s.max_iterations,
                               delta=s.regularisation, control=s.control, area=s.area,
-                              linear=linear)
+                              linear=linear, clustering=self.clustering)
 
     def admissibility(self):
         """The laws' admissibility for the full problem (:mod:`fvsolver.model.wellposed`),

@@ -44,6 +44,7 @@ def write_restart(path: Path, prob: FullProblem, x: np.ndarray, attrs: dict) -> 
             ds.setncattr(key, value)
         ds.nsigma = prob.nsigma
         ds.ny = prob.ny
+        ds.column_clustering = float(prob.clustering)
         ds.createDimension("sigma", prob.nsigma)
         ds.createDimension("sigma_face", prob.nsigma - 1)
         ds.createDimension("y", prob.ny)
@@ -78,6 +79,12 @@ def read_restart(path: Path, prob: FullProblem) -> tuple[np.ndarray, dict]:
                     f"the checkpoint is for a {grid[0]} x {grid[1]} (nsigma x ny) grid, the "
                     f"case asks for {prob.nsigma} x {prob.ny}; allowed: the same grid",
                     file=str(path), key="grid")
+            a = float(attrs.get("column_clustering", 0.0))
+            if a != prob.clustering:
+                raise InputError(
+                    f"the checkpoint's columns have clustering {a:g}, the case asks for "
+                    f"{prob.clustering:g}; allowed: the same grid", file=str(path),
+                    key="grid.clustering")
             data = {k: np.array(ds[k][:], dtype=float) for k in ("u", "v", "w", "p", "s")}
             yl = float(ds["y_left"][...])
             yr = float(ds["y_right"][...])

@@ -88,6 +88,7 @@ class GridTable:
 
     ny: int
     nsigma: int
+    clustering: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -22,12 +22,11 @@ XX, YY, ZZ, XY, XZ, YZ = 0, 1, 2, 3, 4, 5
 
 
 @njit(cache=True, error_model="numpy")
-def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY):
+def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, xi_f, eps, U, V, W, P, S, H, SY):
     n, ny = u.shape
     nk = 2 * n + 1
     nj = 2 * ny + 1
     L = yr - yl
-    dxi = 1.0 / ny
     # geometry
     S[0] = b_f[0]
     S[nj - 1] = b_f[nj - 1]
@@ -42,7 +41,7 @@ def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY):
     SY[0] = 0.0
     SY[nj - 1] = 0.0
     for jj in range(1, nj - 1):
-        SY[jj] = (S[jj + 1] - S[jj - 1]) / (L * dxi)
+        SY[jj] = (S[jj + 1] - S[jj - 1]) / (L * (xi_f[jj + 1] - xi_f[jj - 1]))
     # zero everything
     for kk in range(nk):
         for jj in range(nj):
@@ -117,16 +116,15 @@ def _d_sigma(F, kk, jj, nk, dsig):
 
 
 @njit(cache=True, error_model="numpy")
-def lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3, i_char,
-                   delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT):
+def lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, xi_f, eps, c1, p1, c2, p2, c3, p3,
+                   i_char, delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT):
     """Fill the lattice fields, gradients G, strain rates D, stress SIG and inertial number."""
     n, ny = u.shape
     nk = 2 * n + 1
     nj = 2 * ny + 1
     L = yr - yl
-    dxi = 1.0 / ny
     dsig = 1.0 / n
-    _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY)
+    _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, xi_f, eps, U, V, W, P, S, H, SY)
     for kk in range(nk):
         sg = kk / (2.0 * n)
         for jj in range(1, nj - 1):
@@ -135,6 +133,7 @@ def lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3
             us = _d_sigma(U, kk, jj, nk, dsig)
             vs = _d_sigma(V, kk, jj, nk, dsig)
             ws = _d_sigma(W, kk, jj, nk, dsig)
+            dxi = xi_f[jj + 1] - xi_f[jj - 1]
             ux = (U[kk, jj + 1] - U[kk, jj - 1]) / dxi
             vx = (V[kk, jj + 1] - V[kk, jj - 1]) / dxi
             wx = (W[kk, jj + 1] - W[kk, jj - 1]) / dxi
@@ -164,11 +163,12 @@ def lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3
                     else:
                         ds = (D[c, kk + 1, jj] - D[c, kk - 1, jj]) / dsig
                     if jj == 1:
-                        dx = (D[c, kk, 2] - D[c, kk, 1]) / (0.5 * dxi)
+                        dx = (D[c, kk, 2] - D[c, kk, 1]) / (xi_f[2] - xi_f[1])
                     elif jj == nj - 2:
-                        dx = (D[c, kk, nj - 2] - D[c, kk, nj - 3]) / (0.5 * dxi)
+                        dx = ((D[c, kk, nj - 2] - D[c, kk, nj - 3])
+                              / (xi_f[nj - 2] - xi_f[nj - 3]))
                     else:
-                        dx = (D[c, kk, jj + 1] - D[c, kk, jj - 1]) / dxi
+                        dx = (D[c, kk, jj + 1] - D[c, kk, jj - 1]) / (xi_f[jj + 1] - xi_f[jj - 1])
                     dz = ds / h
                     dy = dx / L - zy / h * ds
                     adv[c] = eps * V[kk, jj] * dy + W[kk, jj] * dz
@@ -186,26 +186,27 @@ WORK_ROWS = 3
 
 
 @njit(cache=True, error_model="numpy")
-def residual(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, p2, c3, p3,
-             i_char, delta, has_n1, control, area, rx, ry, rz, rc, edges):
+def residual(u, v, w, p, s, yl, yr, b_f, by_f, xi_f, eps, tan_theta, fr2, c1, p1, c2, p2, c3,
+             p3, i_char, delta, has_n1, control, area, rx, ry, rz, rc, edges):
     """Fill rx (n, ny), ry (n, ny-1), rz (n, ny), rc (n, ny) and edges (2); return the
     constraint (flux - 1 for control 0, area - target for control 1).
 
-    ``b_f``, ``by_f`` are b and b_y at the lattice columns y_J = y_l + L J/(2 ny). rc[0, 0] is
+    ``b_f``, ``by_f`` are b and b_y at the lattice columns y_J = y_l + L xi_J, ``xi_f`` the
+    lattice's xi_J (J/(2 ny) on a uniform grid; :mod:`fvsolver.model.columns`). rc[0, 0] is
     the continuity residual itself; the caller substitutes the constraint. Allocates its
     work arrays; :func:`residual_into` takes them from the caller.
     """
     n, ny = u.shape
     work = np.empty((WORK_PLANES, 2 * n + 1, 2 * ny + 1))
     small = np.empty((WORK_ROWS, 2 * ny + 1))
-    return residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2,
-                         p2, c3, p3, i_char, delta, has_n1, control, area, rx, ry, rz, rc,
+    return residual_into(u, v, w, p, s, yl, yr, b_f, by_f, xi_f, eps, tan_theta, fr2, c1, p1,
+                         c2, p2, c3, p3, i_char, delta, has_n1, control, area, rx, ry, rz, rc,
                          edges, work, small)
 
 
 @njit(cache=True, error_model="numpy")
-def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, p2, c3,
-                  p3, i_char, delta, has_n1, control, area, rx, ry, rz, rc, edges, work,
+def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, xi_f, eps, tan_theta, fr2, c1, p1, c2, p2,
+                  c3, p3, i_char, delta, has_n1, control, area, rx, ry, rz, rc, edges, work,
                   small):
     """:func:`residual` with its work arrays given: ``work`` (WORK_PLANES, 2n+1, 2ny+1) and
     ``small`` (WORK_ROWS, 2ny+1), any contents (overwritten; reused from call to call)."""
@@ -213,7 +214,6 @@ def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1,
     nk = 2 * n + 1
     nj = 2 * ny + 1
     L = yr - yl
-    dxi = 1.0 / ny
     dsig = 1.0 / n
     U = work[0]
     V = work[1]
@@ -229,7 +229,7 @@ def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1,
     S = small[0]
     H = small[1]
     SY = small[2]
-    lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3, i_char,
+    lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, xi_f, eps, c1, p1, c2, p2, c3, p3, i_char,
                    delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT)
     # primed normal stresses at the centres: sigma + P_h, P_h = (1 - sigma) h
     for k in range(n):
@@ -257,7 +257,8 @@ def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1,
                 fn = L * (SIG[XZ, kk + 1, jj] - eps * zy * SIG[XY, kk + 1, jj])
             zy = _zy(kk - 1, jj, n, by_f, SY)
             fs = L * (SIG[XZ, kk - 1, jj] - eps * zy * SIG[XY, kk - 1, jj])
-            r = ((fe - fw) / dxi + (fn - fs) / dsig) / (L * H[jj]) + tan_theta
+            r = ((fe - fw) / (xi_f[jj + 1] - xi_f[jj - 1]) + (fn - fs) / dsig) / (L * H[jj])
+            r += tan_theta
             r -= _inertia(fr2, eps, V, W, G, UY, UZ, kk, jj)
             rx[k, j] = r
     # y-momentum at the interior xi-faces
@@ -280,7 +281,8 @@ def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1,
                 syyc = 0.25 * (SYYP[kk, jj - 1] + SYYP[kk, jj + 1] + SYYP[kk - 2, jj - 1]
                                + SYYP[kk - 2, jj + 1])
             gs = L * (SIG[YZ, kk - 1, jj] - eps * _zy(kk - 1, jj, n, by_f, SY) * syyc)
-            r = ((ge - gw) / dxi + (gn - gs) / dsig) / (L * H[jj]) - eps * SY[jj]
+            r = ((ge - gw) / (xi_f[jj + 1] - xi_f[jj - 1]) + (gn - gs) / dsig) / (L * H[jj])
+            r -= eps * SY[jj]
             r -= _inertia(fr2, eps, V, W, G, VY, VZ, kk, jj)
             ry[k, j] = r
     # z-momentum at the interior sigma-faces, and the top half cell
@@ -293,6 +295,7 @@ def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1,
             else:
                 kk = 2 * n - 1
                 half = True
+            dxi = xi_f[jj + 1] - xi_f[jj - 1]
             he = 0.0
             hw = 0.0
             if jj + 1 < nj - 1:
@@ -319,16 +322,16 @@ def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1,
             ew = eps * H[jj - 1] * V[kk, jj - 1]
             en = L * (W[kk + 1, jj] - eps * _zy(kk + 1, jj, n, by_f, SY) * V[kk + 1, jj])
             es = L * (W[kk - 1, jj] - eps * _zy(kk - 1, jj, n, by_f, SY) * V[kk - 1, jj])
-            rc[k, j] = (ee - ew) / dxi + (en - es) / dsig
+            rc[k, j] = (ee - ew) / (xi_f[jj + 1] - xi_f[jj - 1]) + (en - es) / dsig
     edges[0] = 0.5 * (3.0 * s[0] - s[1]) - b_f[0]
     edges[1] = 0.5 * (3.0 * s[ny - 1] - s[ny - 2]) - b_f[nj - 1]
     if control == 0:
         q = 0.0
         for k in range(n):
             for j in range(ny):
-                q += H[2 * j + 1] * u[k, j]
-        return L * dxi * dsig * q - 1.0
+                q += (xi_f[2 * j + 2] - xi_f[2 * j]) * H[2 * j + 1] * u[k, j]
+        return L * dsig * q - 1.0
     a = 0.0
     for j in range(ny):
-        a += H[2 * j + 1]
-    return L * dxi * a - area
+        a += (xi_f[2 * j + 2] - xi_f[2 * j]) * H[2 * j + 1]
+    return L * a - area

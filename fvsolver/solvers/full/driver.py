@@ -188,7 +188,8 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
             ctrl, a = control, area
         else:
             ctrl = "flux" if a is None else "area"
-        return FullProblem(channel, rheology, theta, eps, fr, I_char, nn, nyy, delta, ctrl, a)
+        return FullProblem(channel, rheology, theta, eps, fr, I_char, nn, nyy, delta, ctrl, a,
+                           clustering=s.clustering)
 
     def half(nyy):
         return symmetry and nyy % 2 == 0

@@ -18,6 +18,7 @@ from fvsolver.asymptotic.solution import Grid
 from fvsolver.errors import InputError
 from fvsolver.kernels import full as kfull
 from fvsolver.kernels.assemble import assemble_csc, coloured_layout
+from fvsolver.model import columns
 from fvsolver.model.channel import Channel
 from fvsolver.model.rheology import Rheology
 
@@ -49,6 +50,9 @@ class FullProblem:
     #: optional source terms {"x", "y", "z"} added to the momentum residuals (manufactured
     #: solutions); arrays shaped like the residual blocks
     sources: dict | None = None
+    #: strength a of the columns' clustering toward the contact lines (0: uniform;
+    #: :mod:`fvsolver.model.columns`)
+    clustering: float = 0.0
 
     def __post_init__(self):
         n, ny = self.nsigma, self.ny
@@ -60,6 +64,11 @@ class FullProblem:
                              key="solver.control")
         if self.control == "area" and not (self.area and self.area > 0):
             raise InputError("control = 'area' needs area > 0", key="solver.area")
+        self.clustering = columns.check_strength(self.clustering)
+        #: xi at the lattice columns J = 0 ... 2 ny, and the columns' widths in xi
+        self.xi_lattice = columns.lattice(ny, self.clustering)
+        self.xi_centres = self.xi_lattice[1::2].copy()
+        self.xi_widths = np.diff(self.xi_lattice[::2])
         self.shapes = {"u": (n, ny), "v": (n, ny - 1), "w": (n - 1, ny), "p": (n, ny),
                        "s": (ny,), "yl": (), "yr": ()}
         self.offsets = {}
@@ -93,13 +102,13 @@ class FullProblem:
 
     # ---- geometry ----------------------------------------------------------------------
     def lattice_columns(self, yl: float, yr: float) -> tuple[np.ndarray, np.ndarray]:
-        """b and b_y at the lattice columns y_J = y_l + L J / (2 ny)."""
-        y = yl + (yr - yl) * np.arange(2 * self.ny + 1) / (2 * self.ny)
+        """b and b_y at the lattice columns y_J = y_l + L xi_J."""
+        y = yl + (yr - yl) * self.xi_lattice
         return (np.asarray(self.channel.b(y), dtype=float),
                 np.asarray(self.channel.b_y(y), dtype=float))
 
     def centres(self, yl: float, yr: float) -> np.ndarray:
-        return yl + (yr - yl) * (np.arange(self.ny) + 0.5) / self.ny
+        return yl + (yr - yl) * self.xi_centres
 
     # ---- residual ----------------------------------------------------------------------
     def blocks(self, x: np.ndarray) -> dict:
@@ -120,7 +129,7 @@ class FullProblem:
                                  np.empty((kfull.WORK_ROWS, 2 * ny + 1)))
         constraint = kfull.residual_into(
             f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f,
-            self.epsilon, self.tan_theta, self.fr2, *self.laws, self.I_char, self.delta,
+            self.xi_lattice, self.epsilon, self.tan_theta, self.fr2, *self.laws, self.I_char, self.delta,
             self.has_n1, control, area, rx, ry, rz, rc, edges, *work)
         if control == 0:
             constraint += 1.0 - self.flux_target
@@ -281,11 +290,12 @@ class FullProblem:
         g = np.zeros(self.size)
         a, e = self.offsets["u"]
         s0, s1 = self.offsets["s"]
+        wdt = self.xi_widths
         if self.control == "flux":
-            g[a:e] = np.broadcast_to(L * h / (n * ny), (n, ny)).ravel()
-            g[s0:s1] = L * f["u"].sum(axis=0) / (n * ny)
+            g[a:e] = np.broadcast_to(L * wdt * h / n, (n, ny)).ravel()
+            g[s0:s1] = L * wdt * f["u"].sum(axis=0) / n
         else:
-            g[s0:s1] = L / ny
+            g[s0:s1] = L * wdt
         return g
 
     def scales(self, x: np.ndarray) -> np.ndarray:
@@ -321,13 +331,14 @@ class FullProblem:
         G, D, SIG = (np.zeros((6, nk, nj)) for _ in range(3))
         INERT = np.zeros((nk, nj))
         kfull.lattice_stress(f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f,
-                             by_f, self.epsilon, *self.laws, self.I_char, self.delta,
+                             by_f, self.xi_lattice, self.epsilon, *self.laws, self.I_char, self.delta,
                              self.has_n1, *arrs, S, H, SY, G, D, SIG, INERT)
         U, V, W, P = arrs
         c = (slice(1, nk, 2), slice(1, nj, 2))
         y = self.centres(f["yl"], f["yr"])
         b = np.asarray(self.channel.b(y), dtype=float)
-        grid = Grid(y=y, sigma=(np.arange(n) + 0.5) / n, b=b, s=f["s"].copy())
+        grid = Grid(y=y, sigma=(np.arange(n) + 0.5) / n, b=b, s=f["s"].copy(),
+                    xi=self.xi_centres.copy())
         out = {"u": U[c].copy(), "v": V[c].copy(), "w": W[c].copy(), "p": P[c].copy(),
                "inertial_number": INERT[c].copy()}
         return grid, out
@@ -336,7 +347,8 @@ class FullProblem:
         f = self.unpack(x)
         y = self.centres(f["yl"], f["yr"])
         h = f["s"] - np.asarray(self.channel.b(y), dtype=float)
-        return float((f["yr"] - f["yl"]) * np.sum(h[None, :] * f["u"]) / (self.nsigma * self.ny))
+        return float((f["yr"] - f["yl"]) * np.sum((self.xi_widths * h)[None, :] * f["u"])
+                     / self.nsigma)
 
     def cross_stream_flux(self, x: np.ndarray) -> np.ndarray:
         """int v dz through each interior xi-face (zero at steady state)."""
@@ -350,7 +362,7 @@ class FullProblem:
         f = self.unpack(x)
         y = self.centres(f["yl"], f["yr"])
         h = f["s"] - np.asarray(self.channel.b(y), dtype=float)
-        return float((f["yr"] - f["yl"]) * np.sum(h) / self.ny)
+        return float((f["yr"] - f["yl"]) * np.sum(self.xi_widths * h))
 
 
 #: the CSC layout of the coloured entries by grid size (nsigma, ny), the last 8 grids

@@ -28,18 +28,26 @@ X, Y, Z = 0, 1, 2
 # --------------------------------------------------------------------------------------------
 
 
-def lattice_geometry(s, y_left: float, y_right: float, channel, n: int) -> dict:
+def lattice_geometry(s, y_left: float, y_right: float, channel, n: int,
+                     clustering: float = 0.0) -> dict:
     """y_J, b_J, b'_J, S_J, h_J, s'_J, sigma_K and z_y(K, J) on the fine lattice.
 
-    s'_J and z_y are defined for 1 <= J <= 2ny-1 only (NaN at the contact lines).
+    The lattice columns sit at xi_J = zeta_J - a sin(2 pi zeta_J) / (2 pi), zeta_J = J/(2ny),
+    a = ``clustering``; every xi-difference at J divides by the local spacing
+    ``dxi[J]`` = xi_{J+1} - xi_{J-1} (one-sided half steps: xi_2 - xi_1 at J = 1 and
+    xi_{2ny-1} - xi_{2ny-2} at J = 2ny - 1). s'_J and z_y are defined for 1 <= J <= 2ny-1 only
+    (NaN at the contact lines).
     """
     s = np.asarray(s, dtype=float)
     ny = s.size
     length = y_right - y_left
-    dxi = 1.0 / ny
     nj = 2 * ny + 1
     nk = 2 * n + 1
-    xi = np.arange(nj) / (2 * ny)
+    zeta = np.arange(nj) / (2 * ny)
+    xi = zeta - clustering * np.sin(2 * math.pi * zeta) / (2 * math.pi)
+    xi[0], xi[-1] = 0.0, 1.0
+    dxi = np.full(nj, np.nan)
+    dxi[1:-1] = xi[2:] - xi[:-2]
     sig = np.arange(nk) / (2 * n)
     y = y_left + length * xi
     b = np.asarray(channel.b(y), dtype=float)
@@ -58,7 +66,7 @@ def lattice_geometry(s, y_left: float, y_right: float, channel, n: int) -> dict:
 
     s_prime = np.full(nj, np.nan)
     for jj in range(1, 2 * ny):
-        s_prime[jj] = (big_s[jj + 1] - big_s[jj - 1]) / (length * dxi)
+        s_prime[jj] = (big_s[jj + 1] - big_s[jj - 1]) / (length * dxi[jj])
 
     z_y = np.full((nk, nj), np.nan)
     for kk in range(nk):
@@ -170,12 +178,13 @@ def xi_sigma_derivative(f: np.ndarray, kk: int, jj: int, geo: dict,
         f_s = (f[2 * n, jj] - f[2 * n - 1, jj]) / (dsig / 2)
     else:
         f_s = (f[kk + 1, jj] - f[kk - 1, jj]) / dsig
+    xi = geo["xi"]
     if one_sided_xi and jj == 1:
-        f_x = (f[kk, 2] - f[kk, 1]) / (dxi / 2)
+        f_x = (f[kk, 2] - f[kk, 1]) / (xi[2] - xi[1])
     elif one_sided_xi and jj == 2 * ny - 1:
-        f_x = (f[kk, 2 * ny - 1] - f[kk, 2 * ny - 2]) / (dxi / 2)
+        f_x = (f[kk, 2 * ny - 1] - f[kk, 2 * ny - 2]) / (xi[2 * ny - 1] - xi[2 * ny - 2])
     else:
-        f_x = (f[kk, jj + 1] - f[kk, jj - 1]) / dxi
+        f_x = (f[kk, jj + 1] - f[kk, jj - 1]) / dxi[jj]
     return f_x, f_s
 
 
@@ -195,7 +204,7 @@ def physical_derivative(f: np.ndarray, kk: int, jj: int, geo: dict,
 
 
 def lattice_stress(u, v, w, p, s, y_left, y_right, *, channel, rheology, eps, i_char,
-                   delta) -> dict:
+                   delta, clustering: float = 0.0) -> dict:
     """Everything section 12 places on the fine lattice, as a dict of arrays.
 
     Keys: the geometry of :func:`lattice_geometry`; ``U``, ``V``, ``W``, ``P`` (2n+1, 2ny+1);
@@ -217,7 +226,7 @@ def lattice_stress(u, v, w, p, s, y_left, y_right, *, channel, rheology, eps, i_
                          "form a staggered grid")
     if np.asarray(s).shape != (ny,):
         raise ValueError(f"s has shape {np.asarray(s).shape}; expected ({ny},)")
-    geo = lattice_geometry(s, y_left, y_right, channel, n)
+    geo = lattice_geometry(s, y_left, y_right, channel, n, clustering)
     nk, nj = 2 * n + 1, 2 * ny + 1
 
     big_u = lattice_u(u, n, ny)
@@ -285,7 +294,8 @@ def lattice_stress(u, v, w, p, s, y_left, y_right, *, channel, rheology, eps, i_
 
 
 def reference_residual(u, v, w, p, s, y_left, y_right, *, channel, rheology, theta, eps,
-                       froude, i_char, delta, control="flux", area=None) -> dict:
+                       froude, i_char, delta, control="flux", area=None,
+                       clustering: float = 0.0) -> dict:
     """The discrete steady residual of section 12, point by point.
 
     Returns ``{"x": (n, ny), "y": (n, ny-1), "z": (n, ny), "c": (n, ny), "constraint": float,
@@ -293,7 +303,7 @@ def reference_residual(u, v, w, p, s, y_left, y_right, *, channel, rheology, the
     solver replaces it by ``"constraint"``); ``"z"[n-1]`` is the top half cell.
     """
     st = lattice_stress(u, v, w, p, s, y_left, y_right, channel=channel, rheology=rheology,
-                        eps=eps, i_char=i_char, delta=delta)
+                        eps=eps, i_char=i_char, delta=delta, clustering=clustering)
     u = np.asarray(u, dtype=float)
     s = np.asarray(s, dtype=float)
     n, ny = u.shape
@@ -324,7 +334,8 @@ def reference_residual(u, v, w, p, s, y_left, y_right, *, channel, rheology, the
                     return 0.0  # (3.29)
                 return length * (sigma[kf, jj, X, Z] - eps * z_y[kf, jj] * sigma[kf, jj, X, Y])
 
-            div = ((f_xi(jj + 1) - f_xi(jj - 1)) / dxi + (f_s(kk + 1) - f_s(kk - 1)) / dsig)
+            div = ((f_xi(jj + 1) - f_xi(jj - 1)) / dxi[jj]
+                   + (f_s(kk + 1) - f_s(kk - 1)) / dsig)
             inertia = eps * big_v[kk, jj] * d_u[kk, jj, 0] + big_w[kk, jj] * d_u[kk, jj, 1]
             r_x[k, j] = div / (length * h[jj]) + tan_theta - fr2 * inertia
 
@@ -343,7 +354,8 @@ def reference_residual(u, v, w, p, s, y_left, y_right, *, channel, rheology, the
                     return 0.0  # (3.30) with P_h = 0
                 return length * (sigma[kc, jj, Y, Z] - eps * z_y[kc, jj] * sp_c[kc, jj])
 
-            div = ((g_xi(jj + 1) - g_xi(jj - 1)) / dxi + (g_s(kk + 1) - g_s(kk - 1)) / dsig)
+            div = ((g_xi(jj + 1) - g_xi(jj - 1)) / dxi[jj]
+                   + (g_s(kk + 1) - g_s(kk - 1)) / dsig)
             inertia = eps * big_v[kk, jj] * d_v[kk, jj, 0] + big_w[kk, jj] * d_v[kk, jj, 1]
             r_y[k, j] = div / (length * h[jj]) - eps * s_prime[jj] - fr2 * inertia
 
@@ -359,12 +371,12 @@ def reference_residual(u, v, w, p, s, y_left, y_right, *, channel, rheology, the
         jj = 2 * j + 1
         for k in range(n - 1):
             kk = 2 * k + 2
-            div = ((h_xi(kk, jj + 1) - h_xi(kk, jj - 1)) / dxi
+            div = ((h_xi(kk, jj + 1) - h_xi(kk, jj - 1)) / dxi[jj]
                    + (h_s(kk + 1, jj) - h_s(kk - 1, jj)) / dsig)
             inertia = eps * big_v[kk, jj] * d_w[kk, jj, 0] + big_w[kk, jj] * d_w[kk, jj, 1]
             r_z[k, j] = div / (length * h[jj]) - fr2 * inertia
         kk = 2 * n - 1  # top half cell, height dsigma/2, H_s = 0 at the surface (3.31)
-        div = ((h_xi(kk, jj + 1) - h_xi(kk, jj - 1)) / dxi - h_s(kk, jj) / (dsig / 2))
+        div = ((h_xi(kk, jj + 1) - h_xi(kk, jj - 1)) / dxi[jj] - h_s(kk, jj) / (dsig / 2))
         inertia = eps * big_v[kk, jj] * d_w[kk, jj, 0] + big_w[kk, jj] * d_w[kk, jj, 1]
         r_z[n - 1, j] = div / (length * h[jj]) - fr2 * inertia
 
@@ -382,17 +394,18 @@ def reference_residual(u, v, w, p, s, y_left, y_right, *, channel, rheology, the
         kk = 2 * k + 1
         for j in range(ny):
             jj = 2 * j + 1
-            r_c[k, j] = ((e_xi(kk, jj + 1) - e_xi(kk, jj - 1)) / dxi
+            r_c[k, j] = ((e_xi(kk, jj + 1) - e_xi(kk, jj - 1)) / dxi[jj]
                          + (e_s(kk + 1, jj) - e_s(kk - 1, jj)) / dsig)
 
     # the constraint: flux or area
     depth = s - np.asarray(channel.b(st["y"][1::2]), dtype=float)
+    width = st["xi"][2::2] - st["xi"][:-2:2]  # of each column, in xi
     if control == "flux":
-        constraint = length * dxi * dsig * float(np.sum(depth[None, :] * u)) - 1.0
+        constraint = length * dsig * float(np.sum((width * depth)[None, :] * u)) - 1.0
     elif control == "area":
         if area is None:
             raise ValueError("control = 'area' needs area")
-        constraint = length * dxi * float(np.sum(depth)) - area
+        constraint = length * float(np.sum(width * depth)) - area
     else:
         raise ValueError(f"control = {control!r}: expected 'flux' or 'area'")
 

@@ -28,7 +28,9 @@ class SolverSettings:
     branch folds); ``linear``: how each implicit step is solved: a sparse LU by a back-end of
     :mod:`fvsolver.solvers.direct` ("auto": PARDISO where the optional pypardiso is installed,
     else SuperLU; "superlu"; "pardiso"), or "multigrid" (GMRES preconditioned by a column-block
-    multigrid, :mod:`fvsolver.solvers.full.projection`; the whole domain).
+    multigrid, :mod:`fvsolver.solvers.full.projection`; the whole domain); ``clustering``:
+    the strength of the columns' clustering toward the contact lines on every grid of the
+    sequence (:mod:`fvsolver.model.columns`; 0 uniform).
     """
 
     tol: float = 1e-8
@@ -44,6 +46,7 @@ class SolverSettings:
     continuation: bool = True
     arclength: bool = True
     linear: str = "auto"
+    clustering: float = 0.0
 
     def __post_init__(self):
         if self.control not in ("flux", "area"):

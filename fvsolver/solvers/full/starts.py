@@ -15,8 +15,8 @@ def initial_state(prob: FullProblem, asym: Asymptotic) -> np.ndarray:
     eps = prob.epsilon
     yl, yr = asym.y_left, asym.y_right
     L = yr - yl
-    xi_c = (np.arange(ny) + 0.5) / ny
-    xi_f = np.arange(1, ny) / ny
+    xi_c = prob.xi_centres
+    xi_f = prob.xi_lattice[2:-1:2]
     sg_c = (np.arange(n) + 0.5) / n
     sg_f = np.arange(1, n) / n
 
@@ -50,9 +50,9 @@ def prolong(coarse: FullProblem, xc: np.ndarray, fine: FullProblem) -> np.ndarra
     nc, nyc = coarse.nsigma, coarse.ny
     n, ny = fine.nsigma, fine.ny
     sc = (np.arange(nc) + 0.5) / nc
-    xc_ = (np.arange(nyc) + 0.5) / nyc
+    xc_ = coarse.xi_centres
     sf = np.arange(1, nc) / nc
-    xf = np.arange(1, nyc) / nyc
+    xf = coarse.xi_lattice[2:-1:2]
 
     def interp(values, sig, xi, targets, base=None, top=None, edges=None):
         if base is not None:
@@ -71,9 +71,9 @@ def prolong(coarse: FullProblem, xc: np.ndarray, fine: FullProblem) -> np.ndarra
         return it(pts)
 
     tsc = (np.arange(n) + 0.5) / n
-    txc = (np.arange(ny) + 0.5) / ny
+    txc = fine.xi_centres
     tsf = np.arange(1, n) / n
-    txf = np.arange(1, ny) / ny
+    txf = fine.xi_lattice[2:-1:2]
     u = interp(f["u"], sc, xc_, (tsc, txc), base=0.0, edges=0.0)
     p = interp(f["p"], sc, xc_, (tsc, txc), top=0.0)
     v = interp(f["v"], sc, xf, (tsc, txf), base=0.0, edges=0.0)
