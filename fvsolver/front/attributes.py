@@ -99,7 +99,8 @@ def full_attributes(case: Case, sol, grid, command: str = "run") -> dict:
     attrs.update(
         I_char=case.I_char, I0=case.steady.I0, C=float(case.rheology.C(case.steady.I0)),
         surface_ratio=float(case.rheology.surface_ratio(case.steady.I0)),
-        surface_ratio_fit=r_fit, surface_ratio_fit_central=r_mid, width=float(st["yr"] - st["yl"]), y_left=float(st["yl"]),
+        surface_ratio_fit=r_fit, surface_ratio_fit_central=r_mid,
+        width=float(st["yr"] - st["yl"]), y_left=float(st["yl"]),
         y_right=float(st["yr"]), flux=sol.problem.flux(sol.x),
         area=sol.problem.area_of(sol.x), iterations=sol.iterations, residual=sol.residual,
         wall_time_s=sol.wall_time_s,

@@ -129,8 +129,8 @@ class FullProblem:
                                  np.empty((kfull.WORK_ROWS, 2 * ny + 1)))
         constraint = kfull.residual_into(
             f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f,
-            self.xi_lattice, self.epsilon, self.tan_theta, self.fr2, *self.laws, self.I_char, self.delta,
-            self.has_n1, control, area, rx, ry, rz, rc, edges, *work)
+            self.xi_lattice, self.epsilon, self.tan_theta, self.fr2, *self.laws, self.I_char,
+            self.delta, self.has_n1, control, area, rx, ry, rz, rc, edges, *work)
         if control == 0:
             constraint += 1.0 - self.flux_target
         if self.sources is not None:
@@ -331,8 +331,8 @@ class FullProblem:
         G, D, SIG = (np.zeros((6, nk, nj)) for _ in range(3))
         INERT = np.zeros((nk, nj))
         kfull.lattice_stress(f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f,
-                             by_f, self.xi_lattice, self.epsilon, *self.laws, self.I_char, self.delta,
-                             self.has_n1, *arrs, S, H, SY, G, D, SIG, INERT)
+                             by_f, self.xi_lattice, self.epsilon, *self.laws, self.I_char,
+                             self.delta, self.has_n1, *arrs, S, H, SY, G, D, SIG, INERT)
         U, V, W, P = arrs
         c = (slice(1, nk, 2), slice(1, nj, 2))
         y = self.centres(f["yl"], f["yr"])

@@ -11,7 +11,7 @@ from fvsolver.solvers.full.problem import FullProblem
 
 def initial_state(prob: FullProblem, asym: Asymptotic) -> np.ndarray:
     """The asymptotic solution at the same eps, sampled where each unknown lives."""
-    n, ny = prob.nsigma, prob.ny
+    n = prob.nsigma
     eps = prob.epsilon
     yl, yr = asym.y_left, asym.y_right
     L = yr - yl
@@ -47,8 +47,8 @@ def prolong(coarse: FullProblem, xc: np.ndarray, fine: FullProblem) -> np.ndarra
     from scipy.interpolate import RegularGridInterpolator
 
     f = coarse.unpack(xc)
-    nc, nyc = coarse.nsigma, coarse.ny
-    n, ny = fine.nsigma, fine.ny
+    nc = coarse.nsigma
+    n = fine.nsigma
     sc = (np.arange(nc) + 0.5) / nc
     xc_ = coarse.xi_centres
     sf = np.arange(1, nc) / nc
