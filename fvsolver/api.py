@@ -5,6 +5,7 @@
 - :func:`solve`: ``method="full"``, ``"asymptotic"`` or ``"compare"``; the result as an
   :class:`xarray.Dataset` (a :class:`Comparison` of three for ``"compare"``).
 - :func:`open_dataset`: any file fvsolver writes, as an :class:`xarray.Dataset`.
+- :func:`diff`: the largest differences between two files fvsolver wrote (``fvsolver diff``).
 
 :func:`solve` runs exactly what the command line runs and reads back the files it writes, so
 the datasets have the same variables, coordinates and attributes as the files (``history``
@@ -60,6 +61,24 @@ def open_dataset(path: str | Path) -> xarray.Dataset:
     import xarray as xr
 
     return xr.load_dataset(Path(path))
+
+
+def diff(a: str | Path, b: str | Path, rtol: float = 1e-6, atol: float = 0.0,
+         variables: Iterable[str] | None = None, ignore: Iterable[str] = (),
+         tolerances: Mapping[str, tuple[float, float]] | None = None, missing_ok: bool = False):
+    """Compare file ``b`` with the reference ``a`` (two ``.nc`` files fvsolver wrote, or two
+    ``infer`` JSON files), as ``fvsolver diff A B`` does: a
+    :class:`fvsolver.front.diff.DiffResult` (``.ok``, ``.exceeded``, ``res["u"].max_abs``,
+    ``str(res)`` the report). A variable exceeds its tolerance where
+    ``max|B - A| > atol + rtol * max|A|``; ``tolerances`` gives ``{name: (rtol, atol)}`` of
+    particular quantities; ``variables`` only these names (each in both files, or with
+    ``missing_ok`` a note for those that are not); ``ignore`` more names to leave
+    out (wall times, iteration counts and residuals are always left out). Files on other
+    grids are interpolated linearly in (xi, sigma) onto ``a``'s grid (``.interpolated``).
+    Files that cannot be compared raise :class:`fvsolver.errors.InputError`."""
+    from fvsolver.front.diff import diff_files
+
+    return diff_files(a, b, rtol, atol, variables, ignore, tolerances, missing_ok)
 
 
 def solve(case: Case, method: str = "full", out: str | Path | None = None):

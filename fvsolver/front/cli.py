@@ -1,4 +1,4 @@
-"""Command line: ``fvsolver run|asymptotic|compare|sweep|infer|check`` (interface.md)."""
+"""Command line: ``fvsolver run|asymptotic|compare|sweep|infer|check|diff`` (interface.md)."""
 
 from __future__ import annotations
 
@@ -83,6 +83,12 @@ def build_parser() -> argparse.ArgumentParser:
     from fvsolver.inference.command import add_arguments  # local: keeps `check` start-up light
 
     add_arguments(p)
+
+    p = sub.add_parser("diff", help="the largest differences between two files fvsolver wrote "
+                                    "(exit 1 beyond the tolerance)", parents=common)
+    from fvsolver.front.diff import add_arguments as diff_arguments
+
+    diff_arguments(p)
     return parser
 
 
@@ -107,6 +113,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _dispatch(args) -> int:
+    if args.command == "diff":
+        from fvsolver.front.diff import main_diff
+
+        return main_diff(args)
     if args.command == "infer":
         from fvsolver.inference.command import main_infer
 
