@@ -302,7 +302,8 @@ def regenerate(verbose: bool = False) -> int:
         if stale.name not in keep:
             print(f"removed {stale.name}: no run of the set makes it any more")
             stale.unlink()
-    print(f"regenerated {len(keep)} references in {DATA.relative_to(ROOT)}: "
+    where = DATA.relative_to(ROOT) if DATA.is_relative_to(ROOT) else DATA
+    print(f"regenerated {len(keep)} references in {where}: "
           f"{len(same)} within the test's tolerances, {len(moved)} moved"
           f"{': ' + ', '.join(moved) if moved else ''}; {len(new_refs)} new"
           f"{': ' + ', '.join(new_refs) if new_refs else ''}")

@@ -73,3 +73,33 @@ def test_a_moved_reference_is_caught(made, tmp_path):
     res = R.compare("full", run, moved, made[run.name]["full"])
     assert {r.name for r in res.exceeded} == {"u", "width"}
     assert res["u"].where["index"] == (2, 3)
+
+
+def test_regenerating_diffs_against_the_old_references(made, tmp_path, monkeypatch, capsys):
+    """The regeneration with the set's files already made: a bumped version replaces the old
+    file (diffed against it), a moved reference is reported with its diff, a stale one goes."""
+    import shutil
+
+    import netCDF4
+
+    data = tmp_path / "regression"
+    shutil.copytree(R.DATA, data)
+    monkeypatch.setattr(R, "DATA", data)
+    monkeypatch.setattr(R, "run_all", lambda out: made)
+    monkeypatch.setitem(R.VERSIONS, "infer", "v2")
+    (data / "full-v1-a-case-no-run-makes-16x4.nc").write_bytes(b"")
+    run = next(r for r in R.RUNS if r.command == "compare")
+    with netCDF4.Dataset(R.reference_path("compare", run), "a") as ds:
+        ds.width_difference = ds.width_difference * 1.01
+    assert R.regenerate() == 0
+    out = capsys.readouterr().out
+    assert ("infer-v2-synthetic-profiles.json against infer-v1-synthetic-profiles.json: "
+            "within the tolerances") in out
+    assert not (data / "infer-v1-synthetic-profiles.json").exists()
+    assert (data / "infer-v2-synthetic-profiles.json").is_file()
+    assert "compare-v1-parabola-29deg-16x4.nc against compare-v1-parabola-29deg-16x4.nc: " \
+           "MOVED (1 quantities)" in out
+    assert "width_difference" in out and "EXCEEDED" in out
+    assert "removed full-v1-a-case-no-run-makes-16x4.nc" in out
+    assert R.compare("compare", run, R.reference_path("compare", run),
+                     made[run.name]["compare"]).ok  # rewritten
