@@ -214,8 +214,16 @@ def test_files_that_cannot_be_compared_raise_input_errors(pair, tmp_path):
         with netCDF4.Dataset(tmp_path / name, "w") as ds:
             ds.createDimension("n", n)
             ds.createVariable("q", "f8", ("n",))[:] = np.arange(n)
-    with pytest.raises(InputError, match="only xi and sigma can be interpolated"):
+    with pytest.raises(InputError, match="only xi and sigma"):
         fvsolver.diff(tmp_path / "r1.nc", tmp_path / "r2.nc")
+    # restart.nc of two grids: (sigma, y) without coordinate values, and faces
+    for n, name in ((3, "s1.nc"), (4, "s2.nc")):
+        with netCDF4.Dataset(tmp_path / name, "w") as ds:
+            ds.createDimension("sigma", n)
+            ds.createDimension("y", 2)
+            ds.createVariable("u", "f8", ("sigma", "y"))[:] = np.ones((n, 2))
+    with pytest.raises(InputError, match="with their coordinate values"):
+        fvsolver.diff(tmp_path / "s1.nc", tmp_path / "s2.nc")
     with pytest.raises(InputError, match="'w'"):
         fvsolver.diff(a, a, variables=["u", "w"])
     assert "w: not in" in " ".join(fvsolver.diff(a, a, variables=["u", "w"],

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from fvsolver.errors import InputError
+
 from . import regression as R
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,7 +30,10 @@ def made(tmp_path_factory):
 def test_matches_the_committed_reference(made, kind, run):
     ref = R.reference_path(kind, run)
     assert ref.is_file(), f"missing {ref.relative_to(ROOT)}: run {REGENERATE}"
-    res = R.compare(kind, run, ref, made[run.name][kind])
+    try:
+        res = R.compare(kind, run, ref, made[run.name][kind])
+    except InputError as exc:  # a compared quantity renamed or lost
+        pytest.fail(f"{ref.name}: {exc} (update COMPARED in tests/regression.py, {REGENERATE})")
     assert not res.interpolated, f"{ref.name}: the grid moved: {res.grid} ({REGENERATE})"
     assert res.ok, f"{ref.name} moved (if on purpose: {REGENERATE}):\n{res}"
     assert {r.name for r in res.rows} == set(R.compared(kind, run)), "a quantity was left out"

@@ -29,7 +29,8 @@ import numpy as np
 from fvsolver.errors import InputError
 
 #: attributes that say how a run went, not what it found: never compared by default
-VOLATILE = ("wall_time_s", "iterations", "residual", "residual_*", "*_seconds", "*_time_s")
+VOLATILE = ("wall_time_s", "iterations", "iteration", "residual", "residual_*", "*_seconds",
+            "*_time_s")
 #: the grid: compared as coordinates (same grid, or interpolation), not as fields
 GRID = ("xi", "sigma")
 #: the default tolerances of the command line
@@ -276,17 +277,18 @@ def _variable(name, fa, fb, same, rtol, atol, notes) -> Difference | None:
                          f"{dims_b} here: cannot be compared", file=str(fb.path), key=name)
     if va.shape != vb.shape or not same:
         bad = [d for d, m, n in zip(dims, va.shape, vb.shape, strict=True)
-               if m != n and d not in GRID]
+               if m != n and not (d in GRID and d in fa.coords and d in fb.coords)]
         if bad:
             raise InputError(f"variable {name}: dimension {bad[0]} has {va.shape} in A, "
-                             f"{vb.shape} here; only xi and sigma can be interpolated",
+                             f"{vb.shape} here; only xi and sigma, with their coordinate "
+                             "values in both files, can be interpolated",
                              file=str(fb.path), key=name)
         if integer:
             notes.append(f"{name}: an integer flag, not interpolated between grids: not "
                          "compared")
             return None
         for axis, d in enumerate(dims):
-            if d in GRID:
+            if d in GRID and d in fa.coords and d in fb.coords:
                 vb = _interp(fa.coords[d], fb.coords[d], vb, axis)
     d = np.abs(vb - va)
     both_nan = np.isnan(va) & np.isnan(vb)
