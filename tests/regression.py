@@ -77,8 +77,10 @@ RUNS = (
     # method = "projection": multigrid-preconditioned Krylov steps on the whole domain
     Run("parabola-29deg-projection-16x4", "run", "parabola-29deg",
         (*_grid(16, 4), "solver.method='projection'"), "projection", ("projection",)),
-    # compare: difference.nc
+    # compare: difference.nc, of a channel and of the flat bed (compared file to file)
     Run("parabola-29deg-16x4", "compare", "parabola-29deg", _grid(16, 4), "half", ("compare",)),
+    Run("flat-bagnold-compare-1x16", "compare", "flat-bagnold", ("grid.nsigma=16",), "column",
+        ("compare",)),
     # infer on the synthetic profiles, linearised uncertainties (no random numbers)
     Run("synthetic-profiles", "infer", "synthetic-profiles", (), "", ("infer",)),
 )
@@ -106,6 +108,9 @@ COMPARED = {
 }
 COMPARED["projection"] = COMPARED["full"]
 COMPARED["full-column"] = (*FIELDS, "flux", "I_char", "I0", "C")
+#: the flat bed's difference: v and w are zero in both solutions (no relative measure)
+COMPARED["compare-column"] = ("u", "v", "w", "p", "s", "width", "rms_relative_difference_u",
+                              "rms_relative_difference_p")
 
 #: (rtol, atol) of each kind: rtol relative to each field's own max |A| (fvsolver diff), atol
 #: a floor for the quantities that vanish (v and w of the flat bed and of N1 = N2 = 0 are
@@ -139,12 +144,14 @@ def references() -> list[tuple[str, Run]]:
 
 
 def compared(kind: str, run: Run) -> tuple:
-    return COMPARED["full-column"] if run.path == "column" and kind == "full" else COMPARED[kind]
+    column = f"{kind}-column"
+    return COMPARED[column] if run.path == "column" and column in COMPARED else COMPARED[kind]
 
 
 def tolerances(kind: str) -> dict:
     tol = TOLERANCES[kind]
-    return {n: SPECIAL.get(n, tol) for n in COMPARED[kind] + COMPARED["full-column"]}
+    names = {n for key, names in COMPARED.items() if key.split("-")[0] == kind for n in names}
+    return {n: SPECIAL.get(n, tol) for n in names}
 
 
 # running the set ----------------------------------------------------------------------------

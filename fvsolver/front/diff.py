@@ -155,11 +155,10 @@ def diff_files(a, b, rtol: float = RTOL, atol: float = ATOL,
     for n in att_names:
         r_, a_ = tolerances.get(n, (rtol, atol))
         va, vb = fa.attrs[n], fb.attrs[n]
-        d = abs(vb - va)
-        if math.isnan(va) and math.isnan(vb):
+        if va == vb or (math.isnan(va) and math.isnan(vb)):
             d = 0.0
-        elif math.isnan(d):
-            d = math.inf
+        else:  # NaN against a number, or infinities of opposite sign: beyond any tolerance
+            d = abs(vb - va) if math.isfinite(va) and math.isfinite(vb) else math.inf
         rel = d / abs(va) if va != 0 else (0.0 if d == 0 else math.inf)
         rows.append(Difference(n, "attribute", d, rel, r_, a_, d <= a_ + r_ * abs(va),
                                a=va, b=vb))
@@ -290,10 +289,11 @@ def _variable(name, fa, fb, same, rtol, atol, notes) -> Difference | None:
         for axis, d in enumerate(dims):
             if d in GRID and d in fa.coords and d in fb.coords:
                 vb = _interp(fa.coords[d], fb.coords[d], vb, axis)
-    d = np.abs(vb - va)
-    both_nan = np.isnan(va) & np.isnan(vb)
-    d = np.where(both_nan, 0.0, np.where(np.isnan(d), np.inf, d))
-    scale = float(np.max(np.abs(np.where(np.isnan(va), 0.0, va)))) if va.size else 0.0
+    with np.errstate(invalid="ignore", over="ignore"):
+        d = np.abs(vb - va)
+    equal = (va == vb) | (np.isnan(va) & np.isnan(vb))
+    d = np.where(equal, 0.0, np.where(np.isfinite(d), d, np.inf))
+    scale = float(np.max(np.abs(np.where(np.isfinite(va), va, 0.0)))) if va.size else 0.0
     if d.size == 0:
         return Difference(name, "variable", 0.0, 0.0, rtol, atol, True)
     k = np.unravel_index(int(np.argmax(d)), d.shape)
