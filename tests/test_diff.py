@@ -129,6 +129,11 @@ def test_other_grids_are_interpolated_in_each_files_own_xi(pair, tmp_path):
     assert res["u"].max_abs < 1e-13
     # b = 4 y^2 is quadratic in xi: linear interpolation misses it, by a known amount (below)
     assert not fvsolver.diff(a, b, rtol=1e-12, variables=["b"]).ok
+    # the same sizes, other xi values (columns clustered toward the contact lines)
+    Xc, Sc = np.meshgrid(xb, sig)
+    c = write(tmp_path / "c.nc", xb, sig, {"u": bilinear(Xc, Sc), "v": 1e-3 * Xc * (1 - Sc)})
+    res = fvsolver.diff(a, c, rtol=1e-12, variables=["u", "v"])
+    assert res.ok and res.interpolated and "4 x 16 in both, other coordinate values" in res.grid
 
 
 def test_the_interpolation_error_of_a_quadratic_is_the_textbook_one(tmp_path):

@@ -249,9 +249,17 @@ def _grid(fa: _File, fb: _File) -> tuple[bool, str]:
             if c.size > 1 and not np.all(np.diff(c) > 0):
                 raise InputError(f"coordinate {k} is not increasing: cannot interpolate",
                                  file=str(f.path), key=k)
-    return False, (f"different (sigma x xi: A {_shape(fa)}, B {_shape(fb)}): B interpolated "
+    sizes = (f"A {_shape(fa)}, B {_shape(fb)}" if _shape(fa) != _shape(fb) else
+             f"{_shape(fa)} in both, other coordinate values: max |dxi| = "
+             f"{_max_shift(fa, fb, 'xi'):.3g}, max |dsigma| = {_max_shift(fa, fb, 'sigma'):.3g}")
+    return False, (f"different (sigma x xi: {sizes}): B interpolated "
                    "linearly in (xi, sigma) onto A's cell centres, each file with its own xi "
                    "and sigma values (linear extrapolation beyond B's outer centres)")
+
+
+def _max_shift(fa: _File, fb: _File, k: str) -> float:
+    a, b = fa.coords.get(k), fb.coords.get(k)
+    return float(np.max(np.abs(a - b))) if a is not None and b is not None else 0.0
 
 
 def _interp(x_new: np.ndarray, x_old: np.ndarray, f: np.ndarray, axis: int) -> np.ndarray:
