@@ -88,8 +88,10 @@ def _solve(case: Case, method: str, out: Path, figures: bool | None):
     from fvsolver.front.compare import run_compare
     from fvsolver.front.logs import log_file
     from fvsolver.front.run import run_asymptotic, run_full
+    from fvsolver.io.lock import output_lock
 
-    with log_file(out / "log.txt"):
+    with output_lock(out, f"fvsolver.solve(case, {method!r}, out={str(out)!r})"), \
+            log_file(out / "log.txt"):
         write_resolved(case, out)
         if method == "asymptotic":
             run_asymptotic(case, out, figures)

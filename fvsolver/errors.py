@@ -41,6 +41,31 @@ class SolverError(RuntimeError):
         self.solution = solution
 
 
+class WriteError(Exception):
+    """An output file could not be written (a full disk, a quota, a file-size limit, a
+    read-only or vanished folder): exit code 3, like a solver that stops, because the run
+    ended without its result. Every write is atomic (temporary file, then rename), so the
+    file named was not replaced and every file written before it is intact.
+
+    Not a RuntimeError or an OSError, so that no solver's ``except RuntimeError`` (a
+    singular factorisation) and no ``except OSError`` (an unreadable input) takes it.
+    """
+
+    exit_code = EXIT_SOLVER
+
+    def __init__(self, path, reason: BaseException | str):
+        import errno as _errno
+
+        self.path = str(path)
+        if isinstance(reason, OSError) and reason.errno is not None:
+            code = _errno.errorcode.get(reason.errno, str(reason.errno))
+            why = f"{reason.strerror or reason} ({code})"
+        else:
+            why = str(reason)
+        self.reason = why
+        super().__init__(f"could not write {self.path}: {why}")
+
+
 class Interrupted(BaseException):
     """SIGINT or SIGTERM during a run (exit code 128 + the signal number: 130, 143).
 

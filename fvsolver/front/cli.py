@@ -7,12 +7,14 @@ import logging
 import math
 import sys
 
-from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError
+from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError, WriteError
 from fvsolver.front.attributes import output_dir, write_resolved
 from fvsolver.front.compare import run_compare
 from fvsolver.front.logs import FILE_ONLY, LEVELS, log_file, terminal
+from fvsolver.front.preflight import preflight
 from fvsolver.front.run import run_asymptotic, run_full
 from fvsolver.io.case import Case, load_case
+from fvsolver.io.lock import output_lock
 from fvsolver.io.toml_writer import dump_toml
 from fvsolver.version import __version__
 
@@ -98,6 +100,9 @@ def main(argv: list[str] | None = None) -> int:
         except SolverError as exc:
             log.error("fvsolver: solver error: %s", exc)
             return exc.exit_code
+        except WriteError as exc:  # a full disk: one line; nothing written before is lost
+            log.error("fvsolver: error: %s; %s", exc, _kept(exc))
+            return exc.exit_code
         except Interrupted as exc:  # SIGINT / SIGTERM: one line, no traceback
             log.error("fvsolver: %s", exc)
             return exc.exit_code
@@ -132,17 +137,19 @@ def _dispatch(args) -> int:
         print(format_numbers(case))
         if case.channel.bounded:
             print(case.admissibility().summary())
-        if case.method == "full":  # refuse laws the full problem cannot carry (exit 2)
-            case.require_admissible(warn=log.warning)
+        preflight(case, warn=log.warning)  # every refusal `run` makes before solving (exit 2)
         return 0
     out = output_dir(case, args.out)
     previous = _catch_signals()
     try:
-        with log_file(out / "log.txt"):
+        with output_lock(out, _command(args)), log_file(out / "log.txt"):
             try:
                 return _solve(args, case, out)
             except SolverError as exc:
                 log.error("solver error: %s", exc, extra=FILE_ONLY)  # main() says it
+                raise
+            except WriteError as exc:  # (log.txt may be on the full disk too)
+                log.error("error: %s", exc, extra=FILE_ONLY)
                 raise
     except InputError as exc:  # raised while solving: name the case file too
         if exc.file is None:
@@ -183,9 +190,8 @@ def _solve(args, case: Case, out) -> int:
         run_compare(case, out)
         return 0
     full = args.command == "run" and case.method == "full"
-    if full:  # before any output: inadmissible laws are refused in seconds (run_full warns)
-        case.require_admissible()
-    elif case.channel.bounded and not case.admissibility().well_posed:
+    preflight(case, full)  # what `check` refuses, before any output (run_full warns)
+    if not full and case.channel.bounded and not case.admissibility().well_posed:
         log.warning("warning: the asymptotic solution uses only I0, but %s (the full solver "
                     "refuses these laws)", case.admissibility().reason())
     run_asymptotic(case, out)  # `run` always writes the asymptotic solution too
@@ -194,6 +200,25 @@ def _solve(args, case: Case, out) -> int:
     elif getattr(args, "resume", False):
         log.info("--resume: nothing to resume with method = 'asymptotic'")
     return 0
+
+
+def _command(args) -> str:
+    """The command line, for the output folder's lock file."""
+    return " ".join(["fvsolver", args.command, str(getattr(args, "case_dir", ""))])
+
+
+def _kept(exc: WriteError) -> str:
+    """What a failed write left: the file named was not replaced, nor any earlier one."""
+    from pathlib import Path
+
+    path = Path(exc.path)
+    restart = path.parent / "restart.nc"
+    kept = f"{path.name} was not replaced and every file written before it is intact"
+    if restart.is_file() and path.name != "restart.nc":
+        kept += f"; the last saved state is in {restart} (resume with --resume)"
+    elif path.name == "restart.nc" and path.is_file():
+        kept += " (restart.nc holds the previous checkpoint; resume with --resume)"
+    return kept
 
 
 def format_numbers(case: Case) -> str:

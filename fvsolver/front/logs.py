@@ -71,16 +71,60 @@ def terminal(level: int = logging.INFO) -> Iterator[logging.Handler]:
         yield handler
 
 
+class LogFileHandler(logging.FileHandler):
+    """``log.txt``: a write that fails (a full disk) stops the file quietly instead of
+    printing logging's "--- Logging error ---" traceback at every message; ``error`` keeps
+    the first failure, which :func:`log_file` raises as a WriteError when its block ends."""
+
+    error: OSError | None = None
+
+    def handleError(self, record):  # noqa: N802 (logging's name)
+        import sys
+
+        exc = sys.exc_info()[1]
+        if isinstance(exc, OSError):
+            self._stop(exc)
+        else:
+            super().handleError(record)
+
+    def emit(self, record):
+        if self.error is None:
+            super().emit(record)
+
+    def close(self):
+        try:
+            super().close()
+        except OSError as exc:  # the last buffered lines could not be written
+            self.error = self.error or exc
+
+    def _stop(self, exc: OSError) -> None:
+        self.error = self.error or exc
+        stream, self.stream = self.stream, None
+        try:
+            if stream is not None:
+                stream.close()
+        except OSError:
+            pass
+
+
 @contextmanager
 def log_file(path: Path) -> Iterator[logging.Handler]:
-    """Append every message (DEBUG up, time-stamped) to ``path`` while the block runs."""
+    """Append every message (DEBUG up, time-stamped) to ``path`` while the block runs.
+
+    A failure to write ``path`` (a full disk) ends the block's success: when the block has
+    raised nothing else, :class:`fvsolver.errors.WriteError` for ``path`` is raised.
+    """
+    from fvsolver.errors import WriteError
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handler = logging.FileHandler(path, mode="a", encoding="utf-8")
+    handler = LogFileHandler(path, mode="a", encoding="utf-8")
     handler.setLevel(logging.DEBUG)
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%Y-%m-%d %H:%M:%S"))
     with _attached(handler):
         yield handler
+    if handler.error is not None:
+        raise WriteError(path, handler.error)
 
 
 @contextmanager

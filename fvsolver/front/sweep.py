@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
+from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError, WriteError
 from fvsolver.front.attributes import output_dir, write_resolved
 from fvsolver.front.compare import differences
 from fvsolver.front.logs import log_file, terminal_silenced
@@ -140,6 +140,8 @@ def run_member(case_dir: str, overrides: list[str], out: str) -> dict:
         return _failed(exc.exit_code, "input error", exc)
     except SolverError as exc:
         return _failed(exc.exit_code, "solver error", exc)
+    except WriteError as exc:  # a full disk: exit code 3, as on the command line
+        return _failed(exc.exit_code, "write error", exc)
     except Exception as exc:
         tb = Path(out) / "traceback.txt"
         try:

@@ -180,13 +180,30 @@ def load_case(case: str | Path | Mapping[str, Any],
         raise InputError(f"no {CASE_FILE} in this directory (a case is a directory holding "
                          f"{CASE_FILE})", file=str(directory))
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
+        data = tomllib.loads(_case_text(path.read_bytes(), file))
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML: {exc}", file=file) from None
     except UnicodeDecodeError as exc:
         raise InputError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=file) from None
     return _load(data, directory, file, texts)
+
+
+def _case_text(raw: bytes, file: str) -> str:
+    """The text of a case file. A UTF-8 byte-order mark (BOM) at the start is accepted and
+    dropped with a note: TOML asks for a UTF-8 document, of which a leading BOM is a valid
+    signature (RFC 3629; cargo and the toml-test suite accept it), and editors on Windows
+    write one; tomllib alone would report "Invalid statement (at line 1, column 1)". A
+    UTF-16 file is refused as such."""
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise InputError("not UTF-8 text: it starts with a UTF-16 byte-order mark (saved as "
+                         "UTF-16); allowed: UTF-8, so save it as UTF-8", file=file)
+    if raw.startswith(b"\xef\xbb\xbf"):
+        import logging
+
+        logging.getLogger(__name__).info(
+            f"note: {file} starts with a UTF-8 byte-order mark (BOM); it was ignored")
+        raw = raw[3:]
+    return raw.decode("utf-8")
 
 
 def _load(source: dict, directory: Path, file: str, overrides: list[str]) -> Case:

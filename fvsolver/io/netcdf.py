@@ -21,7 +21,7 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
-from fvsolver.io.atomic import atomic_path
+from fvsolver.io.atomic import write_netcdf
 from fvsolver.version import __version__
 
 #: long_name and comment of every variable fvsolver writes.
@@ -87,7 +87,7 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
     for name, arr in fields.items():
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"refusing to write {path.name}: field {name} has NaN or Inf")
-    with atomic_path(path) as tmp, netCDF4.Dataset(tmp, "w", format="NETCDF4") as ds:
+    def fill(ds):
         ds.Conventions = "CF-1.11"
         ds.fvsolver_version = __version__
         ds.source = "fvsolver"
@@ -141,6 +141,8 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
             if comment:
                 v.comment = comment
             v[:] = arr
+
+    write_netcdf(path, fill)
     return path
 
 

@@ -15,7 +15,7 @@ import netCDF4
 import numpy as np
 
 from fvsolver.errors import InputError
-from fvsolver.io.atomic import atomic_path
+from fvsolver.io.atomic import write_netcdf
 from fvsolver.solvers.full import FullProblem
 from fvsolver.version import __version__
 
@@ -36,7 +36,7 @@ def write_restart(path: Path, prob: FullProblem, x: np.ndarray, attrs: dict) -> 
     f = prob.unpack(x)
     if not np.all(np.isfinite(x)):
         raise ValueError(f"refusing to write {path.name}: the state has NaN or Inf")
-    with atomic_path(Path(path)) as tmp, netCDF4.Dataset(tmp, "w", format="NETCDF4") as ds:
+    def fill(ds):
         ds.Conventions = "CF-1.11"
         ds.title = "fvsolver full-solver checkpoint"
         ds.fvsolver_version = __version__
@@ -60,6 +60,8 @@ def write_restart(path: Path, prob: FullProblem, x: np.ndarray, attrs: dict) -> 
             var.long_name = LONG_NAMES[name]
             var.units = "1"
             var.assignValue(f[name])
+
+    write_netcdf(path, fill)
     return Path(path)
 
 
