@@ -2,14 +2,14 @@
 
 The shallow asymptotic solution of Gadal, Johnson & Gray (section 4) and a full
 finite-volume solver of the same equations; see README.md. The Python API
-(:mod:`fvsolver.api`): ``load_case``, ``solve``, ``open_dataset``, ``Comparison``, imported on
-first use so that ``import fvsolver`` stays cheap.
+(:mod:`fvsolver.api`): ``load_case``, ``solve``, ``compare``, ``open_dataset``,
+``Comparison``, imported on first use so that ``import fvsolver`` stays cheap.
 """
 
 from fvsolver.version import __version__
 
 #: the names of fvsolver.api that ``fvsolver`` re-exports
-API = ("load_case", "solve", "open_dataset", "Comparison")
+API = ("load_case", "solve", "compare", "open_dataset", "Comparison")
 __all__ = ["__version__", *API]
 
 

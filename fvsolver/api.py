@@ -4,7 +4,14 @@
   (``{"grid.ny": 64}`` or ``["grid.ny=64"]``); ``case.with_overrides(...)`` for variants.
 - :func:`solve`: ``method="full"``, ``"asymptotic"`` or ``"compare"``; the result as an
   :class:`xarray.Dataset` (a :class:`Comparison` of three for ``"compare"``).
+- :func:`compare`: ``solve(case, "compare", out)``, the command ``fvsolver compare``.
 - :func:`open_dataset`: any file fvsolver writes, as an :class:`xarray.Dataset`.
+
+:func:`solve` with ``method="full"`` writes what ``fvsolver run`` writes (``asymptotic.nc``
+too), ``"asymptotic"`` what ``fvsolver asymptotic`` writes, ``"compare"`` what ``fvsolver
+compare`` writes. The datasets carry ``y`` and ``z`` under a :class:`SectionIndex`, so that
+arithmetic between files of one grid keeps the left operand's ``y`` and ``z``:
+``(full - asym).u.plot(x="y", y="z")`` draws the difference at the full solution's points.
 
 :func:`solve` runs exactly what the command line runs and reads back the files it writes, so
 the datasets have the same variables, coordinates and attributes as the files (``history``
@@ -18,6 +25,7 @@ xarray is a dependency of fvsolver because these functions return its datasets.
 
 from __future__ import annotations
 
+import logging
 import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -29,7 +37,68 @@ from fvsolver.io.case import load_case as _read_case
 if TYPE_CHECKING:
     import xarray
 
+log = logging.getLogger(__name__)
+
 METHODS = ("full", "asymptotic", "compare")
+
+
+def _section_index_class():
+    import xarray as xr
+
+    class SectionIndex(xr.Index):
+        """The physical coordinates ``y(xi)`` and ``z(sigma, xi)`` of a file, indexed together.
+
+        Files of one case and grid share ``xi`` and ``sigma`` (their own indexes), but each
+        solution has its own wetted section, so ``y`` and ``z`` differ and plain xarray drops
+        them from ``full - asym``. Two SectionIndexes are equal when their coordinates have
+        the same names, dimensions and shapes (the values of ``xi`` and ``sigma`` are
+        compared by their own indexes), so arithmetic keeps the left operand's ``y`` and
+        ``z``, as ``difference.nc`` does (full minus asymptotic at equal (xi, sigma), on the
+        full solution's points). Selecting (``isel``, ``sel``) keeps them as plain
+        coordinates. ``ds.drop_indexes(["y", "z"])`` gives xarray's plain behaviour (needed
+        for ``xr.concat``).
+        """
+
+        def __init__(self, variables):
+            self._variables = dict(variables)
+
+        @classmethod
+        def from_variables(cls, variables, *, options):
+            return cls(variables)
+
+        @classmethod
+        def concat(cls, indexes, dim, positions=None):
+            raise NotImplementedError(
+                "fvsolver's SectionIndex (y, z) cannot be concatenated; drop it first: "
+                "ds.drop_indexes(['y', 'z'])")
+
+        def create_variables(self, variables=None):
+            return {k: v.copy(deep=False) for k, v in self._variables.items()}
+
+        def equals(self, other, *, exclude=None):
+            if not isinstance(other, type(self)) or set(other._variables) != set(
+                    self._variables):
+                return False
+            return all(v.dims == other._variables[k].dims and v.shape == other._variables[
+                k].shape for k, v in self._variables.items())
+
+        def isel(self, indexers):
+            return None  # y and z stay, as plain coordinates of the selection
+
+        def __repr__(self):
+            return f"SectionIndex({', '.join(self._variables)})"
+
+    return SectionIndex
+
+
+_SECTION_INDEX = []
+
+
+def section_index():
+    """The :class:`SectionIndex` class (defined on first use: xarray loads lazily)."""
+    if not _SECTION_INDEX:
+        _SECTION_INDEX.append(_section_index_class())
+    return _SECTION_INDEX[0]
 
 
 class Comparison(NamedTuple):
@@ -59,7 +128,10 @@ def open_dataset(path: str | Path) -> xarray.Dataset:
     coordinates; with cf_xarray, ``ds.cf["X"]`` is ``xi`` and ``ds.cf["Z"]`` is ``sigma``)."""
     import xarray as xr
 
-    return xr.load_dataset(Path(path))
+    ds = xr.load_dataset(Path(path))
+    if {"y", "z"} <= set(ds.coords) and "xi" in ds.dims:
+        ds = ds.set_xindex(["y", "z"], section_index())
+    return ds
 
 
 def solve(case: Case, method: str = "full", out: str | Path | None = None):
@@ -77,16 +149,43 @@ def solve(case: Case, method: str = "full", out: str | Path | None = None):
 
         raise InputError(f"method = {method!r} is not allowed; allowed: "
                          f"{', '.join(repr(m) for m in METHODS)}", key="method")
-    if out is None:
-        with tempfile.TemporaryDirectory(prefix="fvsolver-") as tmp:
-            return _solve(case, method, Path(tmp), figures=False)
-    return _solve(case, method, Path(out), figures=None)
+    from fvsolver.front.attributes import invoked_as
+
+    call = f"fvsolver.solve({_case_call(case)}, {method!r}, out={_out_text(out)})"
+    with invoked_as(call):
+        if out is None:
+            with tempfile.TemporaryDirectory(prefix="fvsolver-") as tmp:
+                return _solve(case, method, Path(tmp), figures=False)
+        return _solve(case, method, Path(out), figures=None)
+
+
+def compare(case: Case, out: str | Path | None = None) -> Comparison:
+    """Both solvers and their difference (the command ``fvsolver compare``): a
+    :class:`Comparison` of the datasets of ``solution.nc``, ``asymptotic.nc`` and
+    ``difference.nc``; ``comparison.full - comparison.asymptotic`` equals
+    ``comparison.difference``, ``y`` and ``z`` included."""
+    return solve(case, "compare", out)
+
+
+def _case_call(case: Case) -> str:
+    """``fvsolver.load_case(...)`` as it would be typed, for ``history``."""
+    from fvsolver.io.case import DICT_CASE
+
+    where = "<dict>" if case.file == DICT_CASE else str(
+        case.directory if Path(case.file).name == "case.toml" else case.file)
+    sets = f", {list(case.overrides)!r}" if case.overrides else ""
+    return f"fvsolver.load_case({where!r}{sets})"
+
+
+def _out_text(out) -> str:
+    return "None" if out is None else repr(str(out))
 
 
 def _solve(case: Case, method: str, out: Path, figures: bool | None):
     from fvsolver.front.attributes import write_resolved
     from fvsolver.front.compare import run_compare
     from fvsolver.front.logs import log_file
+    from fvsolver.front.preflight import preflight
     from fvsolver.front.run import run_asymptotic, run_full
     from fvsolver.io.lock import output_lock
 
@@ -96,10 +195,17 @@ def _solve(case: Case, method: str, out: Path, figures: bool | None):
         if method == "asymptotic":
             run_asymptotic(case, out, figures)
             return open_dataset(out / "asymptotic.nc")
-        if method == "full":
-            case.require_admissible()  # refused before any output, as on the command line
+        if method == "full":  # what `fvsolver run` writes: asymptotic.nc too
+            preflight(case, True, warn=log.warning)  # refusals, as on the command line
+            run_asymptotic(case, out, figures)
             run_full(case, out, figures=figures)
             return open_dataset(out / "solution.nc")
         run_compare(case, out, figures)
         return Comparison(*(open_dataset(out / name) for name in
                             ("solution.nc", "asymptotic.nc", "difference.nc")))
+
+
+def __getattr__(name: str):
+    if name == "SectionIndex":  # (defined on first use: xarray loads lazily)
+        return section_index()
+    raise AttributeError(f"module 'fvsolver.api' has no attribute {name!r}")

@@ -52,7 +52,13 @@ def test_solve_returns_what_the_command_line_writes(tmp_path):
         stamp = re.compile(r"^\S+ ")
         assert {k: v for k, v in ds.attrs.items() if k != "history"} == \
             {k: v for k, v in ref.attrs.items() if k != "history"}
-        assert stamp.sub("", ds.attrs["history"]) == stamp.sub("", ref.attrs["history"])
+        # history: what was run, the API call or the command, each as it was typed
+        assert stamp.sub("", ds.attrs["history"]) == (
+            f"fvsolver.solve(fvsolver.load_case({str(CASE)!r}, ['grid.ny=24', "
+            "'grid.nsigma=8']), 'asymptotic', out=None)")
+        assert stamp.sub("", ref.attrs["history"]) == (
+            f"fvsolver asymptotic {CASE} --set grid.ny=24 --set grid.nsigma=8 --out "
+            f"{tmp_path} --quiet")
 
 
 def test_history_records_the_overrides_and_out_keeps_the_files(tmp_path):
@@ -60,11 +66,53 @@ def test_history_records_the_overrides_and_out_keeps_the_files(tmp_path):
     assert case.overrides == ("grid.ny=24", "grid.nsigma=8")
     assert (case.ny, case.nsigma) == (24, 8)
     ds = fvsolver.solve(case, method="asymptotic", out=tmp_path)
-    assert ds.attrs["history"].endswith("--set grid.ny=24 --set grid.nsigma=8")
+    assert ds.attrs["history"].endswith(
+        f"['grid.ny=24', 'grid.nsigma=8']), 'asymptotic', out={str(tmp_path)!r})")
     assert (tmp_path / "asymptotic.nc").is_file() and (tmp_path / "log.txt").is_file()
     assert "wrote" in (tmp_path / "log.txt").read_text()
     again = fvsolver.open_dataset(tmp_path / "asymptotic.nc")
     np.testing.assert_array_equal(again.u.values, ds.u.values)
+
+
+def _files(folder: Path) -> set[str]:
+    return {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
+
+
+def test_solve_full_writes_what_run_writes(tmp_path):
+    case = fvsolver.load_case(CASE, SMALL)
+    ds = fvsolver.solve(case, "full", tmp_path / "api")
+    assert main(["run", str(CASE), "--set", "grid.ny=24", "--set", "grid.nsigma=8",
+                 "--out", str(tmp_path / "cli"), "--quiet"]) == 0
+    files = _files(tmp_path / "cli")
+    assert {"asymptotic.nc", "solution.nc", "restart.nc", "log.txt", "case.resolved.toml",
+            "figures/full_vs_asymptotic.png"} <= files
+    assert _files(tmp_path / "api") == files
+    assert ds.attrs["history"].split(" ", 1)[1].startswith("fvsolver.solve(fvsolver.load_case(")
+    hist = fvsolver.open_dataset(tmp_path / "api" / "asymptotic.nc").attrs["history"]
+    assert hist.split(" ", 1)[1] == ds.attrs["history"].split(" ", 1)[1]  # the same call
+
+
+def test_differences_keep_y_and_z_and_plot_over_them(tmp_path):
+    case = fvsolver.load_case(CASE, {**SMALL, "output.figures": False})
+    full, asym, diff = fvsolver.compare(case, tmp_path)
+    assert not np.array_equal(full.y.values, asym.y.values)  # each its own section
+    d = full - asym
+    assert {"y", "z"} <= set(d.u.coords) and d.u.sizes == {"sigma": 8, "xi": 24}
+    np.testing.assert_array_equal(d.y.values, full.y.values)  # the left operand's points
+    np.testing.assert_array_equal(d.z.values, full.z.values)
+    np.testing.assert_allclose(d.u.values, diff.u.values, atol=1e-12)
+    np.testing.assert_array_equal(diff.y.values, full.y.values)  # difference.nc: the same
+    mesh = d.u.plot(x="y", y="z")
+    assert mesh.axes.get_xlabel() and mesh.axes.get_ylabel()
+    du = full.u - asym.u  # DataArrays too
+    assert {"y", "z"} <= set(du.coords)
+    assert "y" in full.u.isel(xi=slice(0, 4)).coords  # a selection keeps them
+    with pytest.raises(NotImplementedError, match="drop_indexes"):
+        __import__("xarray").concat([full, asym], "run")
+    both = __import__("xarray").concat([x.drop_indexes(["y", "z"]) for x in (full, asym)],
+                                       "run", coords="different", compat="equals",
+                                       join="exact")
+    assert both.sizes["run"] == 2
 
 
 def test_a_case_from_a_dict_equals_the_same_case_from_its_folder():

@@ -8,6 +8,9 @@ from __future__ import annotations
 import logging
 import os
 import shlex
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +22,21 @@ from fvsolver.io.case import DICT_CASE, Case
 from fvsolver.io.toml_writer import dump_toml
 
 log = logging.getLogger(__name__)
+
+#: the command line or API call being run (``history``); None: derived from the case
+_INVOCATION: ContextVar[str | None] = ContextVar("fvsolver_invocation", default=None)
+
+
+@contextmanager
+def invoked_as(text: str | None) -> Iterator[None]:
+    """Record ``text`` (``fvsolver run CASE --out X``, ``fvsolver.solve(...)``) as what makes
+    the outputs written in the block: their ``history``. None: the command derived from the
+    case (:func:`command_line`), as for a sweep's member."""
+    token = _INVOCATION.set(text)
+    try:
+        yield
+    finally:
+        _INVOCATION.reset(token)
 
 
 def output_dir(case: Case, out: str | Path | None) -> Path:
@@ -40,11 +58,17 @@ def command_line(case: Case, command: str) -> list[str]:
 
 
 def case_attributes(case: Case, command: str = "run") -> dict:
-    """Global attributes common to every output of a case; ``history`` is the command that
-    makes it (:func:`command_line`)."""
+    """Global attributes common to every output of a case; ``history`` is the command or
+    API call being run (:func:`invoked_as`), else the command that makes it
+    (:func:`command_line`)."""
+    invocation = _INVOCATION.get()
+    if invocation is not None:
+        history = netcdf.history_entry(invocation)
+    else:
+        history = netcdf.history_line([shlex.join(command_line(case, command))])
     attrs = {
         "title": case.title or case.directory.name,
-        "history": netcdf.history_line([shlex.join(command_line(case, command))]),
+        "history": history,
         "case_overrides": shlex.join(case.overrides) if case.overrides else "none",
         "case": case.directory.name,
         "epsilon": case.epsilon,

@@ -8,7 +8,7 @@ import math
 import sys
 
 from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError, WriteError
-from fvsolver.front.attributes import output_dir, write_resolved
+from fvsolver.front.attributes import invoked_as, output_dir, write_resolved
 from fvsolver.front.compare import run_compare
 from fvsolver.front.logs import FILE_ONLY, LEVELS, log_file, terminal
 from fvsolver.front.preflight import preflight
@@ -89,9 +89,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import shlex
+
     parser = build_parser()
     args = parser.parse_args(argv)
-    with terminal(LEVELS[args.verbosity]):
+    command = "fvsolver " + shlex.join(sys.argv[1:] if argv is None else argv)
+    with terminal(LEVELS[args.verbosity]), invoked_as(command):  # history: this command
         try:
             return _dispatch(args)
         except InputError as exc:

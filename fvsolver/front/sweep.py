@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError, WriteError
-from fvsolver.front.attributes import output_dir, write_resolved
+from fvsolver.front.attributes import invoked_as, output_dir, write_resolved
 from fvsolver.front.compare import differences
 from fvsolver.front.logs import log_file, terminal_silenced
 from fvsolver.front.run import run_asymptotic, run_full
@@ -97,7 +97,8 @@ def run_one(case_dir: str, overrides: list[str], out: str) -> dict:
     messages go to its own ``log.txt``, none to the terminal."""
     case = load_case(case_dir, overrides)
     out_path = Path(out)
-    with terminal_silenced(), log_file(out_path / "log.txt"):
+    with terminal_silenced(), log_file(out_path / "log.txt"), invoked_as(None):  # history:
+        # the member's own command (fvsolver run CASE --set ...), wherever it runs
         return _run_one(case, out_path)
 
 

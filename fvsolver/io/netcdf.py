@@ -50,9 +50,15 @@ FLAGS: dict[str, tuple[list[int], str]] = {
 
 
 def history_line(argv: list[str] | None = None) -> str:
+    """CF ``history``: a time stamp and ``fvsolver ARGS``."""
     args = sys.argv[1:] if argv is None else argv
+    return history_entry(f"fvsolver {' '.join(args)}")
+
+
+def history_entry(text: str) -> str:
+    """CF ``history``: a time stamp (UTC) and what was run (a command or an API call)."""
     stamp = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    return f"{stamp} fvsolver {' '.join(args)}".rstrip()
+    return f"{stamp} {text}".rstrip()
 
 
 def column_xi(y: np.ndarray, y_left: float, y_right: float) -> np.ndarray:
