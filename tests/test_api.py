@@ -103,7 +103,12 @@ def test_differences_keep_y_and_z_and_plot_over_them(tmp_path):
     np.testing.assert_allclose(d.u.values, diff.u.values, atol=1e-12)
     np.testing.assert_array_equal(diff.y.values, full.y.values)  # difference.nc: the same
     mesh = d.u.plot(x="y", y="z")
-    assert mesh.axes.get_xlabel() and mesh.axes.get_ylabel()
+    # short long names, the units in units: readable axis labels
+    label = mesh.axes.get_xlabel()  # (xarray wraps at 30 characters: at most two lines)
+    assert " ".join(label.split()) == "cross-stream position y / W [1]" and label.count("\n") <= 1
+    assert mesh.axes.get_ylabel() == "slope-normal height z / H [1]"
+    assert d.u.attrs["long_name"] == "downslope velocity u / U"
+    assert diff.u.attrs["long_name"] == "full - asymptotic: downslope velocity u / U"
     du = full.u - asym.u  # DataArrays too
     assert {"y", "z"} <= set(du.coords)
     assert "y" in full.u.isel(xi=slice(0, 4)).coords  # a selection keeps them

@@ -145,9 +145,8 @@ def test_history_records_the_overrides_whoever_calls(compared):
     assert netcdf.read(compared / "asymptotic.nc")[1]["history"].split()[2] == "asymptotic"
 
 
-def test_every_file_passes_the_cf_1_11_checker(compared):
-    """No failed check of weight HIGH (the checker's errors) in any file; the only warning
-    left is the checker reading xi (axis X) as a longitude (see README, Outputs)."""
+def test_every_file_passes_the_cf_1_11_checker_without_an_error_or_a_warning(compared):
+    """Every check of every weight passes, in every file a compare run writes."""
     runner = pytest.importorskip("compliance_checker.runner")
     suite = runner.CheckSuite()
     suite.load_all_available_checkers()
@@ -157,5 +156,75 @@ def test_every_file_passes_the_cf_1_11_checker(compared):
         assert not errors, (name, errors)
         failed = [(r.weight, r.name, r.msgs) for r in groups
                   if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
-        assert not [f for f in failed if f[0] >= 3], (name, failed)
-        assert [f[1] for f in failed] in ([], ["§4.2 Longitude Coordinate"]), (name, failed)
+        assert failed == [], (name, failed)
+
+
+def test_z_is_rebuilt_from_its_recorded_formula_terms(compared):
+    """z's ``formula_terms`` names the variables of ``z = b + sigma * (s - b)``."""
+    for name in ("solution.nc", "asymptotic.nc", "difference.nc", "restart.nc"):
+        data, _ = netcdf.read(compared / name)
+        import netCDF4
+
+        with netCDF4.Dataset(compared / name) as ds:
+            assert ds["z"].formula == "z = b + sigma * (s - b)"
+            words = ds["z"].formula_terms.split()
+        terms = dict(zip([w.rstrip(":") for w in words[::2]], words[1::2]))
+        assert set(terms) == {"sigma", "b", "s"}
+        sigma, b, s = (data[terms[k]] for k in ("sigma", "b", "s"))
+        z = b[None, :] + sigma[:, None] * (s - b)[None, :]
+        np.testing.assert_allclose(z, data["z"], rtol=0, atol=1e-12)
+        assert float(np.max(np.abs(data["z"][0] - b))) > 0 or sigma[0] == 0  # not trivial
+
+
+def test_restart_has_the_dimensions_and_coordinates_of_the_solution(compared):
+    sol, _ = netcdf.read(compared / "solution.nc")
+    rst, attrs = netcdf.read(compared / "restart.nc")
+    import netCDF4
+
+    with netCDF4.Dataset(compared / "solution.nc") as a, \
+            netCDF4.Dataset(compared / "restart.nc") as r:
+        assert {k: d.size for k, d in a.dimensions.items()} == {
+            k: d.size for k, d in r.dimensions.items() if k in ("sigma", "xi")}
+        for name in ("u", "p"):
+            assert r[name].dimensions == a[name].dimensions == ("sigma", "xi")
+            assert r[name].coordinates == a[name].coordinates == "z y"
+        assert r["v"].dimensions == ("sigma", "xi_face")
+        assert r["w"].dimensions == ("sigma_face", "xi")
+    assert attrs["stage"] == "final" and attrs["converged"] == 1
+    for name in ("xi", "sigma", "y", "z", "b", "s"):  # the same state: the same grid
+        np.testing.assert_array_equal(rst[name], sol[name], err_msg=name)
+    np.testing.assert_allclose(rst["u"], sol["u"], rtol=0, atol=1e-12)
+    ny = sol["xi"].size
+    np.testing.assert_allclose(rst["xi_face"], np.arange(1, ny) / ny, rtol=0, atol=1e-15)
+
+
+def test_restart_files_of_the_old_layout_are_still_read(tmp_path):
+    """The layout before issue 21: dimensions y, y_face, sigma_face, no coordinates."""
+    import netCDF4
+
+    from fvsolver.io.case import load_case
+    from fvsolver.io.restart import read_restart
+    from fvsolver.solvers.full import FullProblem
+    from fvsolver.solvers.full.starts import initial_state
+
+    root = Path(__file__).resolve().parents[1]
+    case = load_case(root / "cases" / "parabola-29deg", ["grid.ny=16", "grid.nsigma=4"])
+    prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
+                       case.I_char, 4, 16, 1e-6, "flux", None)
+    x = initial_state(prob, solve_asymptotic(case.channel, case.rheology, case.theta,
+                                             case.epsilon, case.I_char))
+    f = prob.unpack(x)
+    path = tmp_path / "restart.nc"
+    with netCDF4.Dataset(path, "w") as ds:
+        ds.Conventions = "CF-1.11"
+        ds.nsigma, ds.ny = 4, 16
+        for dim, size in (("sigma", 4), ("sigma_face", 3), ("y", 16), ("y_face", 15)):
+            ds.createDimension(dim, size)
+        for name, dims in (("u", ("sigma", "y")), ("p", ("sigma", "y")),
+                           ("v", ("sigma", "y_face")), ("w", ("sigma_face", "y")),
+                           ("s", ("y",))):
+            ds.createVariable(name, "f8", dims)[:] = f[name]
+        for name, key in (("y_left", "yl"), ("y_right", "yr")):
+            ds.createVariable(name, "f8", ()).assignValue(f[key])
+    x2, _ = read_restart(path, prob)
+    np.testing.assert_array_equal(x2, x)

@@ -54,7 +54,7 @@ def run_compare(case: Case, out: Path, figures: bool | None = None) -> None:
         attrs["surface_ratio_difference"] = attrs["surface_ratio_fit"] - attrs["surface_ratio"]
         attrs["width_difference"] = attrs["width"] - asym.width
     path = netcdf.write_fields(out / "difference.nc", grid.y, grid.sigma, grid.b, grid.s,
-                               diff, attrs)
+                               diff, attrs, prefix="full - asymptotic: ")
     for k, v in scalars.items():
         log.info(f"compare: {k} = {v:.4g}")
     if sol is not None:

@@ -1,10 +1,17 @@
 """Checkpoints of the full solver: ``restart.nc`` holds the unknowns where they live.
 
-Variables (dimensionless, the paper's scaling): ``u``, ``p`` on (sigma, y) cell centres;
-``v`` on (sigma, y_face) interior xi-faces; ``w`` on (sigma_face, y) interior sigma-faces;
-``s`` on y; scalars ``y_left`` and ``y_right``. Attributes give the grid, the pseudo-time
-step reached, the residual and the case it belongs to. Written atomically, so a crash while
-writing leaves the previous checkpoint intact.
+The layout of ``solution.nc`` (:func:`fvsolver.io.netcdf.write_fields`): dimensions
+``sigma`` and ``xi``, the coordinates ``xi``, ``sigma``, ``y``, ``z``, ``b``, ``s`` (``s``
+is the free-surface unknown), ``u`` and ``p`` on (sigma, xi) cell centres; and the face
+unknowns on their own dimensions, with coordinate variables: ``v`` on (sigma, xi_face)
+interior xi-faces, ``w`` on (sigma_face, xi) interior sigma-faces; scalars ``y_left`` and
+``y_right``. All dimensionless (the paper's scaling). Attributes give the grid (``nsigma``,
+``ny``), the pseudo-time step reached, the residual and the case it belongs to. Written
+atomically, so a failed write leaves the previous checkpoint intact.
+
+Until this layout (fvsolver 0.1.0 before issue 21) the dimensions were ``y``, ``y_face``,
+``sigma_face`` without coordinate variables; :func:`read_restart` reads the variables by
+name, so those files are still read.
 """
 
 from __future__ import annotations
@@ -15,43 +22,57 @@ import netCDF4
 import numpy as np
 
 from fvsolver.errors import InputError
-from fvsolver.io.atomic import write_netcdf
+from fvsolver.io import netcdf
 from fvsolver.solvers.full import FullProblem
-from fvsolver.version import __version__
 
-#: long_name of every variable of a checkpoint (all dimensionless, units "1")
+#: long_name of the face unknowns and the contact lines (all dimensionless, units "1")
 LONG_NAMES = {
-    "u": "downslope velocity at the cell centres, in units of U",
-    "p": "pressure at the cell centres, in units of rho g H cos(theta)",
-    "v": "cross-stream velocity on the interior xi-faces, in units of U",
-    "w": "slope-normal velocity on the interior sigma-faces, in units of U",
-    "s": "free-surface height at the column centres, in units of H",
-    "yl": "left contact line y_left, in units of W",
-    "yr": "right contact line y_right, in units of W",
+    "v": "cross-stream velocity v / U on the interior xi-faces",
+    "w": "slope-normal velocity w / U on the interior sigma-faces",
+    "yl": "left contact line y_left / W",
+    "yr": "right contact line y_right / W",
 }
+
+
+def face_positions(prob: FullProblem, yl: float, yr: float) -> tuple[np.ndarray, ...]:
+    """xi and sigma of the cell centres and of the interior faces of ``prob``'s grid.
+
+    The problem's own positions where it has them (``xi_faces``, ``sigma_centres``,
+    ``sigma_faces``: a clustered grid); otherwise the centres are those of
+    ``prob.centres`` and the faces lie midway between them (the uniform lattice)."""
+    yc = prob.centres(yl, yr)
+    xi_c = netcdf.column_xi(yc, yl, yr)
+    n = prob.nsigma
+    xi_f = getattr(prob, "xi_faces", None)
+    xi_f = 0.5 * (xi_c[1:] + xi_c[:-1]) if xi_f is None else np.asarray(xi_f, dtype=float)
+    sig_c = getattr(prob, "sigma_centres", None)
+    sig_c = (np.arange(n) + 0.5) / n if sig_c is None else np.asarray(sig_c, dtype=float)
+    sig_f = getattr(prob, "sigma_faces", None)
+    sig_f = 0.5 * (sig_c[1:] + sig_c[:-1]) if sig_f is None else np.asarray(sig_f,
+                                                                               dtype=float)
+    return yc, xi_c, xi_f, sig_c, sig_f
 
 
 def write_restart(path: Path, prob: FullProblem, x: np.ndarray, attrs: dict) -> Path:
     """Write the checkpoint atomically; ``attrs`` should carry ``history`` (CF 2.6.2)."""
     f = prob.unpack(x)
     if not np.all(np.isfinite(x)):
-        raise ValueError(f"refusing to write {path.name}: the state has NaN or Inf")
-    def fill(ds):
-        ds.Conventions = "CF-1.11"
-        ds.title = "fvsolver full-solver checkpoint"
-        ds.fvsolver_version = __version__
-        for key, value in attrs.items():
-            ds.setncattr(key, value)
-        ds.nsigma = prob.nsigma
-        ds.ny = prob.ny
-        ds.createDimension("sigma", prob.nsigma)
-        ds.createDimension("sigma_face", prob.nsigma - 1)
-        ds.createDimension("y", prob.ny)
-        ds.createDimension("y_face", prob.ny - 1)
-        dims = {"u": ("sigma", "y"), "p": ("sigma", "y"), "v": ("sigma", "y_face"),
-                "w": ("sigma_face", "y"), "s": ("y",)}
-        for name, dd in dims.items():
-            var = ds.createVariable(name, "f8", dd)
+        raise ValueError(f"refusing to write {Path(path).name}: the state has NaN or Inf")
+    yc, xi_c, xi_f, sig_c, sig_f = face_positions(prob, f["yl"], f["yr"])
+    b = np.asarray(prob.channel.b(yc), dtype=float)
+
+    def faces(ds):
+        for dim, values, long_name in (
+                ("xi_face", xi_f, "wetted-width coordinate xi of the interior xi-faces"),
+                ("sigma_face", sig_f, "terrain-following coordinate sigma of the interior "
+                                      "sigma-faces")):
+            ds.createDimension(dim, values.size)
+            var = ds.createVariable(dim, "f8", (dim,))
+            var.long_name = long_name
+            var.units = "1"
+            var[:] = values
+        for name, dims in (("v", ("sigma", "xi_face")), ("w", ("sigma_face", "xi"))):
+            var = ds.createVariable(name, "f8", dims)
             var.long_name = LONG_NAMES[name]
             var.units = "1"
             var[:] = f[name]
@@ -61,7 +82,12 @@ def write_restart(path: Path, prob: FullProblem, x: np.ndarray, attrs: dict) -> 
             var.units = "1"
             var.assignValue(f[name])
 
-    write_netcdf(path, fill)
+    file_attrs = {"title": "fvsolver full-solver checkpoint", **attrs,
+                  "nsigma": prob.nsigma, "ny": prob.ny}
+    file_attrs.pop("y_left", None)  # (the variables hold them)
+    file_attrs.pop("y_right", None)
+    netcdf.write_fields(path, yc, sig_c, b, f["s"], {"u": f["u"], "p": f["p"]}, file_attrs,
+                        xi=xi_c, extra=faces)
     return Path(path)
 
 
