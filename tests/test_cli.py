@@ -118,7 +118,7 @@ def test_run_full_writes_solution_checkpoint_log_and_figure_6(tmp_path):
     np.testing.assert_allclose(full["b"][[0, -1]], 4 * full["y"][[0, -1]] ** 2)
     assert np.abs(full["v"]).max() > 0 and full["s"][12] > full["s"][0]
     log = (out / "log.txt").read_text()
-    assert "step   1" in log and "x-momentum=" in log
+    assert "step   1" in log and " x=" in log and " mass=" in log
 
 
 def test_resume_continues_from_the_checkpoint(tmp_path, capsys):

@@ -43,12 +43,12 @@ def test_every_stage_reports_its_steps_in_the_log(tmp_path, capsys):
     assert main(["run", str(d), "--quiet"]) == 0
     assert capsys.readouterr().err == ""  # --quiet: nothing on the terminal
     log = (d / "output" / "log.txt").read_text()
-    coarse = "coarse grid 4 x 16 (nsigma x ny, 1 of 2)"
+    coarse = "coarse grid 16 x 4 (ny x nsigma, 1 of 2)"
     assert f"{coarse}: solving from max residual" in log
     assert f"{coarse}: converged in" in log
-    assert "final grid 8 x 32 (nsigma x ny, 2 of 2): converged in" in log
+    assert "final grid 32 x 8 (ny x nsigma, 2 of 2): converged in" in log
     # the coarse grid's steps are in log.txt too (before the final grid starts)
-    head = log.split("final grid 8 x 32")[0]
+    head = log.split("final grid 32 x 8")[0]
     assert "  step   1  dtau=" in head
     # on the terminal: one line per stage, and the final grid's steps
     assert main(["run", str(d)]) == 0
@@ -79,7 +79,7 @@ def test_the_wall_time_limit_ends_the_run_with_exit_3_and_a_labelled_checkpoint(
     d = _case(tmp_path)
     assert main(["run", str(d), "--quiet", "--set", "solver.max_wall_time_s=1e-9"]) == 3
     err = capsys.readouterr().err
-    assert "max_wall_time_s" in err and "coarse grid 4 x 16" in err
+    assert "max_wall_time_s" in err and "coarse grid 16 x 4" in err
     assert "worst residual" in err and "pseudo-time step" in err and "restart.nc" in err
     a = _attrs(d / "output" / "restart.nc")
     assert a["stage"] == "coarse" and "note" in a and a["converged"] == 0
@@ -121,7 +121,7 @@ def test_a_stalled_solve_names_the_block_the_step_and_the_stage(tmp_path, monkey
                                                                          "nsigma = 4"))
     assert main(["run", str(d), "--quiet"]) == 3
     err = capsys.readouterr().err
-    assert "stalled" in err and "final grid 4 x 16" in err and "worst residual" in err
+    assert "stalled" in err and "final grid 16 x 4" in err and "worst residual" in err
     assert "step" in err and "restart.nc" in err
     assert "note" in _attrs(d / "output" / "restart.nc")
 

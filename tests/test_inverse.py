@@ -312,11 +312,14 @@ REQUIRED_JSON = ("inertial_number", "inertial_number_std", "mu1", "N2", "N2_std"
                  "regression", "n_points_used", "uncertainty")
 
 
-def test_cli_single_file_default_out_and_units(tmp_path, capsys, scene):
+def test_cli_single_file_default_out_and_units(tmp_path, capsys, scene, monkeypatch):
     y, s, b = noisy(scene, 11)
     (tmp_path / "a").mkdir()
-    p_m = write_profile(tmp_path / "a" / "run.csv", y, s, b)
+    (tmp_path / "data").mkdir()
+    p_m = write_profile(tmp_path / "data" / "run.csv", y, s, b)
+    monkeypatch.chdir(tmp_path / "a")  # the default: ./inference, not the data's folder
     assert main(["infer", str(p_m), *CLI, "--bootstrap", "0"]) == 0
+    assert not (tmp_path / "data" / "inference").exists()
     rec = json.loads((tmp_path / "a" / "inference" / "inference.json").read_text())
     assert (tmp_path / "a" / "inference" / "inference.png").stat().st_size > 10_000
     for k in REQUIRED_JSON:
@@ -329,6 +332,7 @@ def test_cli_single_file_default_out_and_units(tmp_path, capsys, scene):
     # the same profile in mm, reversed: same numbers
     (tmp_path / "b").mkdir()
     p_mm = write_profile(tmp_path / "b" / "run.csv", y[::-1], s[::-1], b[::-1], scale=1e3)
+    monkeypatch.chdir(tmp_path / "b")
     assert main(["infer", str(p_mm), *CLI, "--bootstrap", "0", "--units", "mm"]) == 0
     rec2 = json.loads((tmp_path / "b" / "inference" / "inference.json").read_text())
     for k in ("N2", "inertial_number", "surface_ratio", "N2_std"):

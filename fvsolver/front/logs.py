@@ -32,14 +32,40 @@ FILE_ONLY = {"terminal": False}
 LEVELS = {"verbose": logging.DEBUG, "default": logging.INFO, "quiet": logging.WARNING}
 
 
+#: progress lines on the terminal are wrapped to this width (log.txt keeps one line each)
+WIDTH = 119
+
+
+class WrappingFormatter(logging.Formatter):
+    """The message, and for progress (below WARNING) each line longer than WIDTH wrapped at
+    spaces with a 4-space indent. Warnings and errors stay whole: one line each, to copy."""
+
+    def format(self, record):
+        import textwrap
+
+        text = super().format(record)
+        if record.levelno >= logging.WARNING:
+            return text
+        out = []
+        for line in text.splitlines() or [""]:
+            if len(line) <= WIDTH:
+                out.append(line)
+                continue
+            indent = " " * (len(line) - len(line.lstrip()))
+            out.extend(textwrap.wrap(line, WIDTH, initial_indent="", subsequent_indent=indent
+                                     + "    ", break_long_words=False,
+                                     break_on_hyphens=False) or [line])
+        return "\n".join(out)
+
+
 class TerminalHandler(logging.StreamHandler):
     """Messages to ``sys.stderr`` as it is when each one is written (so a redirection made
-    after the handler, e.g. by pytest's capsys, is honoured)."""
+    after the handler, e.g. by pytest's capsys, is honoured); progress wrapped to WIDTH."""
 
     def __init__(self, level: int):
         super().__init__()
         self.setLevel(level)
-        self.setFormatter(logging.Formatter("%(message)s"))
+        self.setFormatter(WrappingFormatter("%(message)s"))
         self.addFilter(lambda record: getattr(record, "terminal", True))
 
     @property

@@ -10,6 +10,11 @@ log = logging.getLogger(__name__)
 
 #: a stage that has run this long shows its steps on the terminal too (log.txt has them all)
 LOUD_AFTER_S = 2.0
+#: the residual blocks' names in a step line (a legend opens the run)
+SHORT = {"x-momentum": "x", "y-momentum": "y", "z-momentum": "z", "continuity": "mass",
+         "flux": "flux", "area": "area", "contact lines": "cl"}
+LEGEND = ("residual blocks in the step lines: x, y, z momentum; mass (continuity); flux or "
+          "area; cl (contact lines)")
 
 
 def whole_state(prob, x):
@@ -36,6 +41,7 @@ class Progress:
         self.label = None
         self.loud = False
         self.t_stage = self.t_run
+        self.started = False
 
     def _level(self) -> int:
         return logging.INFO if self.loud else logging.DEBUG
@@ -46,6 +52,14 @@ class Progress:
         self.t_stage = time.perf_counter()
         self.loud = getattr(label, "kind", "final") == "final"
         self.current = (label, prob, x, 0)
+        if not self.started:  # the first residual compiles the kernels on a first run
+            self.started = True
+            from fvsolver.kernels.cache import needs_compiling
+
+            if needs_compiling():
+                log.info("compiling the numba kernels (the first run after an install or an "
+                         "upgrade: about 6 s, cached for later runs)")
+            log.info(LEGEND)
         worst = max(prob.residual_norms(x).values())
         log.log(self._level(), "%s: solving from max residual %.2e", label, worst)
 
@@ -60,9 +74,9 @@ class Progress:
         self.current = (label, prob, x, rep.iteration)
         worst = max(rep.norms.values())
         self.points.append((rep.wall_s, math.log10(max(worst, 1e-300))))
-        norms = " ".join(f"{k}={v:.2e}" for k, v in rep.norms.items())
-        self._say(f"  step {rep.iteration:3d}  dtau={rep.dtau:.2e}  {norms}  "
-                  f"({rep.wall_s:.2f} s{self._eta(worst)})")
+        norms = " ".join(f"{SHORT.get(k, k)}={v:.1e}" for k, v in rep.norms.items())
+        self._say(f"  step {rep.iteration:3d}  dtau={rep.dtau:.1e}  {norms}  "
+                  f"({rep.wall_s:.1f} s{self._eta(worst)})")
 
     def rejected(self, label, it, dtau, why) -> None:
         self._say(f"  step {it:3d}  rejected at dtau={dtau:.2e} ({why}); retrying")

@@ -111,7 +111,7 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
     if stale.exists():  # a failed run must not leave an earlier solution beside it
         stale.unlink()
         log.info(f"removed the previous {stale}")
-    log.info(f"full: {case.nsigma} x {case.ny} (nsigma x ny), tolerance {tol:g}, wall-time limit "
+    log.info(f"full: {case.ny} x {case.nsigma} (ny x nsigma), tolerance {tol:g}, wall-time limit "
              f"{case.settings.solver.max_wall_time_s:g} s")
 
     def save(x, it, stage, kind, note=None, converged=False):
@@ -200,7 +200,7 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
         raise cls(f"{exc}{saved}", solution=exc.solution) from exc
     save(sol.x, sol.iterations, None, "final", converged=True)
     for nyy, nn in sol.counts.get("coarse_grids_failed", []):
-        log.info(f"full: the coarse grid {nn} x {nyy} (nsigma x ny) had no steady state; the finer "
+        log.info(f"full: the coarse grid {nyy} x {nn} (ny x nsigma) had no steady state; the finer "
                  "grids went on from the best state it reached")
     grid, fields = sol.fields()
     attrs = full_attributes(case, sol, grid)

@@ -32,6 +32,7 @@ from fvsolver.front.run import run_asymptotic, run_full
 from fvsolver.io.atomic import atomic_write
 from fvsolver.io.case import load_case
 from fvsolver.io.figures import streamfunction
+from fvsolver.io.lock import output_lock
 from fvsolver.io.netcdf import read
 from fvsolver.io.schema import parse_override
 
@@ -135,6 +136,14 @@ def run_member(case_dir: str, overrides: list[str], out: str) -> dict:
     other exception (1, an internal error), whose traceback goes to ``OUT/traceback.txt``.
     Only ``KeyboardInterrupt`` and ``SystemExit`` pass through.
     """
+    import time
+
+    t0 = time.perf_counter()
+    row = _member(case_dir, overrides, out)
+    return {**row, "run_time_s": round(time.perf_counter() - t0, 3)}
+
+
+def _member(case_dir: str, overrides: list[str], out: str) -> dict:
     try:
         row = run_one(case_dir, overrides, out)
     except InputError as exc:
@@ -148,7 +157,7 @@ def run_member(case_dir: str, overrides: list[str], out: str) -> dict:
         try:
             text = traceback.format_exc()
             atomic_write(tb, lambda fh: fh.write(text))
-        except OSError:
+        except (OSError, WriteError):
             pass
         row = _failed(EXIT_INTERNAL, "internal error", exc)
         row["error"] += f" (traceback in {tb})"
@@ -266,9 +275,20 @@ def sweep(case_dir: str, varies: list[str], base_overrides: list[str], out: str 
     """
     keys, runs = combinations(varies)
     case = load_case(case_dir, base_overrides)
-    root = output_dir(case, out) / "sweep"
+    # --out DIR: DIR/sweep.csv and DIR/run-NNNN; by default a sweep/ folder in the case's
+    # output folder, apart from the files of a run there
+    root = Path(out) if out else output_dir(case, None) / "sweep"
     for ov in runs:  # validate everything before running anything
         load_case(case_dir, base_overrides + ov)
+    with output_lock(root, f"fvsolver sweep {case_dir}"):  # one sweep per folder
+        return _sweep(case_dir, keys, runs, base_overrides, root, executor, workers,
+                      scheduler, resume)
+
+
+def _sweep(case_dir, keys, runs, base_overrides, root: Path, executor, workers, scheduler,
+           resume) -> Path:
+    import time
+
     names = [f"run-{i:04d}" for i in range(len(runs))]
     values = [{k: str(parse_override(o)[1]) for k, o in zip(keys, ov)} for ov in runs]
     jobs = [(case_dir, base_overrides + ov, str(root / name)) for ov, name in zip(runs, names)]
@@ -298,13 +318,23 @@ def sweep(case_dir: str, varies: list[str], base_overrides: list[str], out: str 
 
         atomic_write(table, write)
 
+    t_start = time.perf_counter()
+    ran = []
+
     def finished(i: int, row: dict) -> None:
         rows[i] = row
+        ran.append(i)
         write_table()
         done = len(rows)
         state = "ok" if row["status"] == "ok" else \
             f"FAILED (exit {row['exit_code']}): {row['error']}"
-        log.info("sweep: %d/%d %s %s %s", done, len(jobs), names[i], " ".join(runs[i]), state)
+        took = f" ({float(row['run_time_s']):.1f} s)" if "run_time_s" in row else ""
+        left = len(jobs) - done
+        # the ETA from this sweep's throughput so far (parallel runs included)
+        eta = ((time.perf_counter() - t_start) / len(ran) * left) if left else 0.0
+        tail = f"; ETA {eta:.0f} s for {left} more" if left else ""
+        log.info("sweep: %d/%d %s %s %s%s%s", done, len(jobs), names[i], " ".join(runs[i]),
+                 state, took, tail)
 
     if rows or not todo:
         write_table()

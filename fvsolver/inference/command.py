@@ -57,7 +57,7 @@ def add_arguments(p) -> None:
                    help="with --full-model: fit the cross-section area too (area control) "
                         "instead of imposing the measured flux")
     p.add_argument("--out", metavar="DIR",
-                   help="output folder (default: the first profile's folder + /inference)")
+                   help="output folder (default: ./inference, in the current folder)")
 
 
 #: the table of the files a batch could not use (file, exit code, error)
@@ -167,8 +167,8 @@ def main_infer(args) -> int:
                 failures.append((arg, exc))
     n_missing = len(failures)
     cli = {k: getattr(args, k, None) for k in FILE_KEYS}
-    first = Path(args.profiles[0])
-    out = Path(args.out) if args.out else (first if first.is_dir() else first.parent) / "inference"
+    # the current folder's inference/ (never the data's folder, which may be a source tree)
+    out = Path(args.out) if args.out else Path.cwd() / "inference"
     single = len(files) == 1 and not failures
     records = []
     names: set[str] = set()

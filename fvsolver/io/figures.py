@@ -195,15 +195,15 @@ def figure_full_vs_asymptotic(path: Path, full: tuple, asym: tuple, eps: float,
                 head += rf"; streamlines: max |$\int v\,dz$| = {peak:.2g}"
             _lines(ax, y, b, s)
             ax.set_title(head, loc="left", fontsize=8)
-            plt.colorbar(mesh, ax=ax, fraction=0.046, pad=0.02)
+            plt.colorbar(mesh, ax=ax, fraction=0.046, pad=0.02, label=label)
     for ax in axes[:, 0]:
         ax.set_ylabel(r"$\tilde z$")
     for ax in axes[-1]:
         ax.set_xlabel(r"$\tilde y$")
     ratio = max(float(np.max(np.abs(psis[1]))), 1e-300) / max(float(np.max(np.abs(psis[0]))),
                                                                  1e-300)
-    fig.suptitle((title + "\n" if title else "") + rf"$\epsilon$ = {eps:g}; p, u: one colour "
-                 "scale per row; v, w: each panel its own\nstreamlines: psi = int v dz at the same "
-                 f"levels in both columns (asymptotic max |psi| / full = {ratio:.2g}), solid "
-                 "clockwise, dashed anticlockwise", fontsize=9)
+    # two lines at most: the case, then what the colours and lines mean
+    fig.suptitle((title + "\n" if title else "") + rf"$\epsilon$ = {eps:g}; colour scales: p, "
+                 "u one per row, v, w one per panel; streamlines of psi = int v dz at the same "
+                 f"levels (asymptotic / full max |psi| = {ratio:.2g})", fontsize=9)
     return save(fig, path)

@@ -50,6 +50,8 @@ def owner_alive(owner: dict) -> bool | None:
         return False
     if pid == os.getpid():
         return owner.get("proc_start") == process_start(pid)
+    if os.name != "posix":  # (os.kill(pid, 0) would end the process on Windows)
+        return None
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

@@ -103,8 +103,8 @@ def read_restart(path: Path, prob: FullProblem) -> tuple[np.ndarray, dict]:
             grid = (int(ds.nsigma), int(ds.ny))
             if grid != (prob.nsigma, prob.ny):
                 raise InputError(
-                    f"the checkpoint is for a {grid[0]} x {grid[1]} (nsigma x ny) grid, the "
-                    f"case asks for {prob.nsigma} x {prob.ny}; allowed: the same grid",
+                    f"the checkpoint is for a {grid[1]} x {grid[0]} (ny x nsigma) grid, the "
+                    f"case asks for {prob.ny} x {prob.nsigma}; allowed: the same grid",
                     file=str(path), key="grid")
             data = {k: np.array(ds[k][:], dtype=float) for k in ("u", "v", "w", "p", "s")}
             yl = float(ds["y_left"][...])

@@ -50,8 +50,8 @@ class Stage:
         return f"(eps, Fr) = ({self.epsilon:.4g}, {self.froude:.4g}){a}{d}"
 
     def __str__(self) -> str:
-        g = (f"{'final' if self.final_grid else 'coarse'} grid {self.nsigma} x {self.ny} "
-             f"(nsigma x ny, {self.level} of {self.levels})")
+        g = (f"{'final' if self.final_grid else 'coarse'} grid {self.ny} x {self.nsigma} "
+             f"(ny x nsigma, {self.level} of {self.levels})")
         if self.continuation:
             return g + f", continuation point {self.point}"
         if self.regularisation is not None:

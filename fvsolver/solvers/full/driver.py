@@ -234,9 +234,9 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
                                         exc.solution.norms, [], time.perf_counter() - t0,
                                         note=exc.solution.note or (
                                             f"not a steady state: the state of the coarse grid "
-                                            f"{nn} x {nyy} (nsigma x ny) when the run stopped, "
+                                            f"{nyy} x {nn} (ny x nsigma) when the run stopped, "
                                             "interpolated"))
-                raise SolverStopped(f"on the coarse grid {nn} x {nyy} (nsigma x ny) of the "
+                raise SolverStopped(f"on the coarse grid {nyy} x {nn} (ny x nsigma) of the "
                                     f"grid sequence: {exc}", solution=last) from exc
             except SolverError as exc:
                 # a coarse grid may have no steady state where the finer ones have one (a
@@ -268,7 +268,7 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
     except SolverError as exc:
         if coarse_failed and not isinstance(exc, SolverStopped):
             nyy, nn, _ = coarse_failed[0]
-            raise type(exc)(f"{exc} (the coarse grid {nn} x {nyy} (nsigma x ny) had no "
+            raise type(exc)(f"{exc} (the coarse grid {nyy} x {nn} (ny x nsigma) had no "
                             "steady state either)", solution=exc.solution) from exc
         raise
     if continued:
