@@ -15,10 +15,10 @@ arithmetic between files of one grid keeps the left operand's ``y`` and ``z``:
 
 :func:`solve` runs exactly what the command line runs and reads back the files it writes, so
 the datasets have the same variables, coordinates and attributes as the files (``history``
-records the case's overrides as ``--set`` options). With ``out=None`` the files go to a
-temporary folder, deleted afterwards, and no figures are drawn; with ``out`` a folder, the
-files (``log.txt`` and ``case.resolved.toml`` too, figures as ``[output] figures`` says) stay
-there.
+records the call: ``fvsolver.solve(fvsolver.load_case('CASE', [...]), 'full', ...)``).
+With ``out=None`` the files go to a temporary folder, deleted afterwards, and no figures
+are drawn; with ``out`` a folder, the files (``log.txt`` and ``case.resolved.toml`` too,
+figures as ``[output] figures`` says) stay there.
 
 xarray is a dependency of fvsolver because these functions return its datasets.
 """

@@ -16,7 +16,7 @@ from fvsolver.errors import WriteError
 from fvsolver.front.cli import main
 from fvsolver.front.logs import log_file
 from fvsolver.io import lock as outlock
-from fvsolver.io import netcdf, restart
+from fvsolver.io import netcdf
 from fvsolver.io.atomic import atomic_write, hdf5_image, netcdf_image
 
 from .test_cli import GOOD, make_case
@@ -86,8 +86,8 @@ def test_a_full_disk_at_the_solution_exits_3_and_keeps_every_earlier_file(tmp_pa
 def test_a_full_disk_at_a_checkpoint_keeps_the_previous_one(tmp_path, capsys, monkeypatch):
     d = make_case(tmp_path, FULL)
     out = d / "output"
-    write, calls = _failing(restart.write_netcdf, "restart.nc", after=2)
-    monkeypatch.setattr(restart, "write_netcdf", write)
+    write, calls = _failing(netcdf.write_netcdf, "restart.nc", after=2)
+    monkeypatch.setattr(netcdf, "write_netcdf", write)  # (restart.nc: netcdf.write_fields)
     assert main(["run", str(d)]) == 3
     line = _one_error_line(capsys.readouterr().err)
     assert calls["n"] == 3
@@ -284,7 +284,7 @@ def test_a_utf8_bom_is_accepted_with_a_note_and_utf16_is_named(tmp_path, capsys)
     bom.mkdir()
     (bom / "case.toml").write_bytes(b"\xef\xbb\xbf" + GOOD.encode())
     assert main(["check", str(bom)]) == 0
-    err = capsys.readouterr().err
+    err = " ".join(capsys.readouterr().err.split())  # (a long note wraps on the terminal)
     assert "starts with a UTF-8 byte-order mark (BOM); it was ignored" in err
     assert load_case(bom).resolved == load_case(plain).resolved
     (bom / "case.toml").write_bytes(GOOD.encode("utf-16"))
