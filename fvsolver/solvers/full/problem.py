@@ -69,6 +69,7 @@ class FullProblem:
         self.xi_lattice = columns.lattice(ny, self.clustering)
         self.xi_centres = self.xi_lattice[1::2].copy()
         self.xi_widths = np.diff(self.xi_lattice[::2])
+        self.xi_faces = self.xi_lattice[2:-1:2].copy()
         self.shapes = {"u": (n, ny), "v": (n, ny - 1), "w": (n - 1, ny), "p": (n, ny),
                        "s": (ny,), "yl": (), "yr": ()}
         self.offsets = {}
