@@ -77,6 +77,7 @@ def case_attributes(case: Case, command: str = "run") -> dict:
         "froude": case.froude,
         "channel_shape": case.settings.channel.shape,
         "dimensional_case": int(case.dimensional),
+        "column_clustering": case.clustering,
     }
     if case.scales is not None:
         sc = case.scales
@@ -131,8 +132,7 @@ def full_attributes(case: Case, sol, grid, command: str = "run") -> dict:
         asymptotic_width=a.width, asymptotic_fill_level=a.fill_level,
         solver=("full: staggered finite volumes on the terrain-following (xi, sigma) grid, "
                 "implicit pseudo-time stepping (JFNK, LU-preconditioned), grid sequencing"),
-        coarse_grids=str(sol.counts.get("coarse_grids", [])),
-        column_clustering=sol.problem.clustering)
+        coarse_grids=str(sol.counts.get("coarse_grids", [])))
     for k, v in sol.norms.items():
         attrs[f"residual_{k.replace(' ', '_').replace('-', '_')}"] = v
     if case.scales is not None:
