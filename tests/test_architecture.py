@@ -125,3 +125,44 @@ def test_the_layer_checker_sees_a_violation(tmp_path):
     assert ("fvsolver.front.run", "run_full", 2) in found  # inside a function too
     assert LAYER[unit("fvsolver.front.run")] > LAYER[unit("fvsolver.model.channel")]
     assert ("fvsolver.io.case", "_resolve", 3) in found
+
+
+def _kernel_globals(path: Path) -> list[tuple[str, str, int]]:
+    """(module, name, line) of every fvsolver name a numba function of ``path`` uses: the
+    names its ``@njit`` bodies read that the module imports from fvsolver (absolute or
+    relative)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    here = module_name(path).split(".")
+    package = here if path.name == "__init__.py" else here[:-1]
+    imported = {}
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom):
+            base = node.module.split(".") if node.module else []
+            if node.level:
+                base = package[:len(package) - node.level + 1] + base
+            if base and base[0] == "fvsolver":
+                for a in node.names:
+                    imported[a.asname or a.name] = ".".join(base)
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef) and any(
+                "njit" in ast.unparse(d) or "jit" in ast.unparse(d)
+                for d in node.decorator_list):
+            out += [(imported[n.id], n.id, n.lineno) for n in ast.walk(node)
+                    if isinstance(n, ast.Name) and n.id in imported]
+    return out
+
+
+def test_kernels_use_only_hashed_sources():
+    """A compiled kernel freezes the code and constants it calls: each must come from a file
+    that keys the kernel cache (fvsolver/kernels/cache.py), or an edit would be served stale."""
+    from fvsolver.kernels.cache import kernel_sources
+
+    hashed = {module_name(p) for p in kernel_sources() if PACKAGE in p.parents}
+    users = [m for m, p in MODULES.items() if _kernel_globals(p)]
+    assert "fvsolver.kernels.stress" in users  # the checker sees the laws the stress calls
+    assert set(users) <= hashed
+    stale = [f"{m} line {line}: {name} from {target}" for m in users
+             for target, name, line in _kernel_globals(MODULES[m])
+             if target not in hashed and f"{target}.{name}" not in hashed]
+    assert not stale, stale
