@@ -10,7 +10,7 @@ against the grid size.
 
 ``--iterations``: right-preconditioned GMRES iterations (true residual, 1e-8, random
 right-hand side) on the assembled step matrix at the converged state, dtau = 1 and 1e12, for
-every preconditioner kind of fvsolver.solvers.full.block_preconditioner and the column
+every preconditioner kind of research/projection/block_preconditioner.py and the column
 multigrid of projection.py. ``--surface``: the same at dtau = 1e12 for LSC with the surface
 coarse space (docs/projection.md section 5). ``--methods`` may name ``block-surface`` (LSC
 with the surface coarse space, 16 colours).
@@ -28,8 +28,12 @@ import resource
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+#: the block preconditioners are negative-result experiments kept outside the package
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "research" / "projection"))
 
 
 def one(case_dir, ny, n, method, out):
@@ -51,11 +55,11 @@ def one(case_dir, ny, n, method, out):
         inner = sol.counts["krylov_iterations"]
         builds = sol.counts["factorisations"]
     elif method == "block":
-        from fvsolver.solvers.full.block_preconditioner import solve_block
+        from block_preconditioner import solve_block
         sol, lin = solve_block(prob, x0, tol=1e-8, max_iter=100)
         inner, builds = lin.krylov_iterations, lin.factorisations
     elif method == "block-surface":
-        from fvsolver.solvers.full.block_preconditioner import solve_block
+        from block_preconditioner import solve_block
         opts = dict(kind="lsc", coarse=dict(colours=16))
         sol, lin = solve_block(prob, x0, tol=1e-8, max_iter=100, linear_options=opts)
         inner, builds = lin.krylov_iterations, lin.factorisations
@@ -138,11 +142,11 @@ SURFACE = {
 
 def iterations(case_dir, grids, surface=None):
     import scipy.sparse as sp
+    from block_preconditioner import BlockPreconditioner, krylov_iterations
 
     from fvsolver.asymptotic.solution import solve_asymptotic
     from fvsolver.io.case import load_case
     from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time
-    from fvsolver.solvers.full.block_preconditioner import BlockPreconditioner, krylov_iterations
     from fvsolver.solvers.full.projection import ColumnMultigrid
 
     kinds = (list(surface) if surface else

@@ -218,9 +218,9 @@ def part_refine(args):
 
 def part_laws(args):
     """The first fold against N1, N2 (constant laws, the other at the reference, Jop mu1) and
-    the slope x = I mu1'/mu1 at the steady I0 (fvsolver.front.validity.law_for: the linear
+    the slope x = I mu1'/mu1 at the steady I0 (validity.law_for (scripts/validity.py): the linear
     family, and Jop with mu_2 tuned, at the reference N1, N2), on each of --grids."""
-    from fvsolver.front.validity import law_for
+    from validity import law_for
 
     todo = [("reference", 0.1, -0.1, "jop", JOP)]
     todo += [("N1", v, -0.1, "jop", JOP) for v in (0.0, 0.2)]

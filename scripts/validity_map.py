@@ -1,7 +1,7 @@
 """Where the asymptotic theory holds: the validity map over (eps, x, N2) (issue #10).
 
 Full solver against the section-4 solution on b = 4 y^2, theta = 29 deg, N1 = 0.1, constant
-N2, for mu1 laws tuned to a slope x = I mu1'/mu1 at I0 (fvsolver.front.validity.law_for): Jop
+N2, for mu1 laws tuned to a slope x = I mu1'/mu1 at I0 (validity.law_for (scripts/validity.py)): Jop
 (x = 0.07: glass beads; 0.2), Barker-Gray with mu_inf (0.4), linear (0.2, 0.4, 0.7; the
 linear and Jop/Barker-Gray laws at equal x test whether x is what matters). Measures: the
 sweep's comparison (fvsolver.front.sweep.comparison, as in scripts/eps_sweep.py). Also: a grid
@@ -35,7 +35,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fvsolver.front.validity import (  # noqa: E402
+from validity import (  # noqa: E402
     crossing,
     errors,
     fit_inverse_x,
@@ -47,6 +47,7 @@ from fvsolver.front.validity import (  # noqa: E402
     strength,
     toml_table,
 )
+
 from fvsolver.io.atomic import atomic_write  # noqa: E402
 
 DOCS = ROOT / "docs"
@@ -204,7 +205,7 @@ def run(args) -> None:
 def fig7() -> list[dict]:
     """Pointwise s_y of the full solution (centred differences of s over the column
     centres) and of section 4 (r b_y at the same y) for the three slopes."""
-    from fvsolver.front.validity import BASE_CASE, measure
+    from validity import BASE_CASE, measure
 
     out = []
     for theta in FIG7_THETAS:
@@ -414,7 +415,7 @@ def report(args) -> None:
               "", "log2 of (Q(4e) - Q(2e)) / (Q(2e) - Q(e)) for the full solver's fitted "
               "s_y/b_y and width at 128x32 (e = 0.005: eps 0.005, 0.01, 0.02; e = 0.01: "
               "0.01, 0.02, 0.04). The scaled problem depends on eps^2 only "
-              "(fvsolver/front/validity.py), so this tends to 2; an O(eps) term would give 1.", "",
+              "(scripts/validity.py), so this tends to 2; an O(eps) term would give 1.", "",
               "| law | x | N2 | s_y/b_y, e = 0.005 | e = 0.01 | width, e = 0.005 | e = 0.01 |",
               "|---|---|---|---|---|---|---|"]
     for n2 in N2S:
@@ -439,7 +440,7 @@ def report(args) -> None:
               f"times that grid's discretisation floor and {FIT_MAX_ERROR:g}. Power law "
               "e = c eps^p x^q: standard errors from the residual variance, and the 16-84 % "
               "range of 2000 bootstrap resamples of the points; the derived form "
-              "e = eps^2 (a + b/x) (fvsolver/front/validity.py) with standard errors. Two ranges: "
+              "e = eps^2 (a + b/x) (scripts/validity.py) with standard errors. Two ranges: "
               f"eps <= {ASYMPTOTIC_MAX_EPS:g} (where the leading term should dominate: p -> 2) "
               f"and every eps with e < {FIT_MAX_ERROR:g} (a practical formula).", "",
               "| quantity | eps range | N2 | points | c | p (se) [bootstrap] | "

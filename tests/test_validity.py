@@ -1,7 +1,7 @@
 """The validity map's building blocks and one property of the map that can fail.
 
 The scaled problem depends on eps^2 only (parity of the components of D and W with one y
-index; derivation in fvsolver/validity.py), so on a fixed grid a full-solver quantity is
+index; derivation in scripts/validity.py), so on a fixed grid a full-solver quantity is
 Q_h(eps) = Q_h(0) + a_h eps^2 + O(eps^4): the successive differences over eps, 2 eps, 4 eps
 have the ratio 4 (observed order 2), whatever the grid's own error, which cancels in the
 differences. An O(eps) term (a broken parity, e.g. a sign error in a y-odd stress component)
@@ -11,11 +11,15 @@ grid is refined.
 """
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fvsolver.front.validity import (
+# the validity map's helpers live with the script that makes the map
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+from validity import (  # noqa: E402
     crossing,
     fit_inverse_x,
     fit_power,
@@ -25,7 +29,8 @@ from fvsolver.front.validity import (
     slope_x,
     strength,
 )
-from fvsolver.model.rheology import make_law
+
+from fvsolver.model.rheology import make_law  # noqa: E402
 
 EPS = (0.005, 0.01, 0.02)
 #: the steepest law of the map: the eps^4 term is smallest there (its coefficient ~ 1/x)

@@ -25,11 +25,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from surface_coarse import SurfaceCoarse  # research/projection/, beside this file
 
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.projection import Level, MultigridLinear, SemiCoarsening, interp_1d
 from fvsolver.solvers.full.stepping import pseudo_time
-from fvsolver.solvers.full.surface_coarse import SurfaceCoarse
 
 
 # ---- layout ---------------------------------------------------------------------------------

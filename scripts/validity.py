@@ -38,7 +38,7 @@ from fvsolver.io.case import load_case
 from fvsolver.model.rheology import make_rheology
 
 #: the scene every map point is a variant of (b = 4 y^2, theta = 29 deg)
-BASE_CASE = Path(__file__).resolve().parents[2] / "cases" / "parabola-29deg"
+BASE_CASE = Path(__file__).resolve().parents[1] / "cases" / "parabola-29deg"
 #: N1 of every map point (the reference scene's)
 N1 = 0.1
 #: the Jop and Barker-Gray parameters kept fixed (glass beads); mu_2 or mu_inf is tuned
