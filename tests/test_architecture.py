@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "fvsolver"
 
 #: the layers, bottom up: a module may import from its own layer's sub-package and below
 LAYERS = [
-    {"version", "errors", "kernels"},
+    {"version", "errors", "spec", "options", "laws", "kernels"},
     {"model"},
     {"asymptotic"},
     {"solvers"},
@@ -33,7 +33,8 @@ def module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))
+           if "__pycache__" not in p.parts}  # the kernel cache holds a written module
 
 
 def unit(module: str) -> str:
@@ -166,3 +167,100 @@ def test_kernels_use_only_hashed_sources():
              for target, name, line in _kernel_globals(MODULES[m])
              if target not in hashed and f"{target}.{name}" not in hashed]
     assert not stale, stale
+
+
+def _runtime_imports(module: str) -> set[str]:
+    return {t for t, _, _ in imports(MODULES[module])}
+
+
+def test_case_reading_imports_no_solver():
+    """io/case.py builds plain settings (fvsolver.options): no solver behind a case."""
+    assert not {t for t in _runtime_imports("fvsolver.io.case") if unit(t) == "solvers"}
+
+
+def test_checkpoints_take_arrays_not_solver_modules():
+    assert not {t for t in _runtime_imports("fvsolver.io.restart") if unit(t) == "solvers"}
+
+
+#: where a sparse factorisation may be called directly: the back-end interface itself, the
+#: multigrid preconditioner's coarse level and block smoothers, and the rectilinear oracle
+DIRECT_SPLU = {"fvsolver.solvers.direct", "fvsolver.solvers.full.projection",
+               "fvsolver.solvers.rectilinear.solver"}
+
+
+def test_linear_solves_go_through_the_back_end_interface():
+    """Newton steps, continuation and diagnostics factorise by fvsolver.solvers.direct
+    (PARDISO where it pays, the checked solves), never by scipy's splu/spsolve directly."""
+    calls = []
+    for m, p in MODULES.items():
+        if m in DIRECT_SPLU:
+            continue
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            name = node.attr if isinstance(node, ast.Attribute) else (
+                node.id if isinstance(node, ast.Name) else None)
+            if name in ("splu", "spsolve", "spilu", "factorized"):
+                calls.append(f"{m} line {node.lineno}: {name}")
+    assert not calls, calls
+    assert "fvsolver.solvers.direct" in _runtime_imports("fvsolver.solvers.full.arclength")
+
+
+# ---- every room is used -------------------------------------------------------------------
+#: where a run starts: the command line and the Python API
+ENTRY_POINTS = ("fvsolver", "fvsolver.__main__", "fvsolver.api", "fvsolver.front.cli")
+#: modules no command or API function reaches, each with where it belongs; the declared
+#: verification place and the moves still to make (docs/index.md). A new module must be
+#: reached from an entry point or be declared here with its reason.
+UNREACHED = {
+    # verification oracles, run by the tests (to move to a verification sub-package)
+    "fvsolver.solvers.full.reference": "NumPy reference residual of the full kernel (tests)",
+    "fvsolver.solvers.rectilinear": "the rectilinear oracle (tests/test_rectilinear.py)",
+    "fvsolver.solvers.rectilinear.grid": "the rectilinear oracle",
+    "fvsolver.solvers.rectilinear.solver": "the rectilinear oracle",
+    # experiments that a solver may take up (docs/projection.md)
+    "fvsolver.solvers.full.pressure_multigrid": "pressure multigrid, until projection uses it",
+    "fvsolver.solvers.full.pressure_multigrid_reference": "its NumPy reference (tests)",
+    # script helpers (to move next to their scripts)
+    "fvsolver.solvers.full.families": "scripts/fold_study.py and tests/test_arclength.py",
+    "fvsolver.inference.synthetic": "scripts/make_synthetic_profiles.py and test_inverse",
+}
+
+
+def _all_imports(module: str) -> set[str]:
+    """The fvsolver modules ``module`` imports (absolute and relative, anywhere in it) and
+    the packages above each (importing a.b.c runs a and a.b)."""
+    path = MODULES[module]
+    package = module.split(".") if path.name == "__init__.py" else module.split(".")[:-1]
+    out = {t for t, _, _ in imports(path)}
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = package[:len(package) - node.level + 1] + (
+                node.module.split(".") if node.module else [])
+            out.add(".".join(base))
+            out.update(".".join(base + [a.name]) for a in node.names)
+    for target in list(out):
+        parts = target.split(".")
+        out.update(".".join(parts[:k]) for k in range(1, len(parts)))
+    return {t for t in out if t in MODULES}
+
+
+def reached(roots) -> set[str]:
+    seen, todo = set(), list(roots)
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo += _all_imports(m)
+    return seen
+
+
+def test_every_module_is_reached_from_the_command_line_or_the_api_or_declared():
+    live = reached(ENTRY_POINTS)
+    unreached = set(MODULES) - live
+    assert unreached <= set(UNREACHED), sorted(unreached - set(UNREACHED))
+    assert not set(UNREACHED) & live, "reached now; remove from UNREACHED: " + str(
+        sorted(set(UNREACHED) & live))
+
+
+def test_the_reachability_walk_follows_relative_imports():
+    assert "fvsolver.kernels.laws" in _all_imports("fvsolver.kernels.stress")
+    assert {"fvsolver.laws.jop", "fvsolver.kernels.full"} <= reached(ENTRY_POINTS)

@@ -20,6 +20,11 @@ SHIPPED = sorted(p.parent for p in (ROOT / "cases").glob("*/case.toml"))
 
 def test_every_schema_key_is_a_field_and_every_field_a_key():
     for section, specs in SCHEMA.items():
+        if section == "channel":  # the shape and its parameters, whichever shapes registered
+            table = TABLES["channel"].from_table({"shape": "flat"})
+            assert table.shape == "flat" and all(getattr(table, k) is None
+                                                  for k in specs if k != "shape")
+            continue
         names = [f.name for f in dataclasses.fields(TABLES[section])]
         assert set(names) == set(specs), section
     assert set(TABLES) == {*SCHEMA, "rheology"}

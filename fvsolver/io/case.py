@@ -29,9 +29,10 @@ from fvsolver.io.schema import (
     suggest,
 )
 from fvsolver.io.settings import CaseSettings
-from fvsolver.model.channel import SHAPE_PARAMETERS, Channel, make_channel
+from fvsolver.model.channel import Channel, make_channel
 from fvsolver.model.rheology import Rheology, SteadyState, make_rheology
 from fvsolver.model.scales import Scales, dimensional_scales, nondimensionalise
+from fvsolver.model.shapes import SHAPES
 
 CASE_FILE = "case.toml"
 #: the name a case given as a dict goes by in messages and in ``history``
@@ -98,9 +99,9 @@ class Case:
                      [*self.overrides, *override_texts(overrides)])
 
     def solver_settings(self):
-        """The full solver's settings (:class:`fvsolver.solvers.full.SolverSettings`) of the
-        case's ``[solver]`` table."""
-        from fvsolver.solvers.full.settings import SolverSettings
+        """The full solver's settings of the case's ``[solver]`` table: plain options
+        (:class:`fvsolver.options.SolverSettings`), built without importing a solver."""
+        from fvsolver.options import SolverSettings
 
         s = self.settings.solver
         linear = "multigrid" if s.method == "projection" else s.linear
@@ -338,10 +339,14 @@ def _check_resources(settings: CaseSettings, symmetric: bool) -> None:
     half = ny % 2 == 0 and linear != "multigrid" and symmetric
     pardiso = False
     if full and linear in ("auto", "pardiso"):
-        from fvsolver.solvers.direct import AUTO_PARDISO_MIN_SIZE, available_backends
+        import importlib.util
+
+        from fvsolver.options import AUTO_PARDISO_MIN_SIZE
 
         rows = full_unknowns(ny, nsigma) / (2 if half else 1)
-        pardiso = rows >= AUTO_PARDISO_MIN_SIZE and "pardiso" in available_backends()
+        # installed (whether MKL loads is known only to the solver): the larger estimate
+        pardiso = rows >= AUTO_PARDISO_MIN_SIZE and importlib.util.find_spec(
+            "pypardiso") is not None
     why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso)
     if why:
         raise InputError(why, key="grid.ny")
@@ -349,28 +354,26 @@ def _check_resources(settings: CaseSettings, symmetric: bool) -> None:
 
 def _resolve_channel(table: dict, dimensional: bool) -> dict:
     shape = table.get("shape", "parabola")
-    names = SHAPE_PARAMETERS[shape][1 if dimensional else 0]
+    kind = SHAPES[shape]
+    specs = kind.parameters[1 if dimensional else 0]
     mode = "dimensional" if dimensional else "dimensionless"
     out = {"shape": shape}
     for key, value in table.items():
         if key == "shape":
             continue
-        if key not in names:
-            allowed = ", ".join(names) if names else "no parameters"
+        if key not in specs:
+            allowed = ", ".join(specs) if specs else "no parameters"
             raise InputError(f"{value!r}: not a parameter of shape {shape!r} in a {mode} case; "
                              f"allowed: {allowed}", key=f"channel.{key}")
-        out[key] = value
-    for key in names:
+        out[key] = check_value(f"channel.{key}", specs[key], value)
+    for key, spec in specs.items():
         if key not in out:
-            default = SCHEMA["channel"][key].default
-            if default is REQUIRED:
-                if key == "smoothing":
-                    continue
+            if spec.default is REQUIRED:
                 raise InputError(f"missing: shape {shape!r} ({mode}) needs "
-                                 f"{SCHEMA['channel'][key].doc or key}", key=f"channel.{key}")
-            out[key] = default
-    if shape == "polynomial" and len(out["coefficients"]) < 3:
-        raise InputError(f"{out['coefficients']!r} is not allowed; allowed: at least 3 "
-                         "coefficients [c0, c1, c2, ...] (degree >= 2)",
-                         key="channel.coefficients")
+                                 f"{spec.doc or key}", key=f"channel.{key}")
+            if spec.default is not None:  # None: optional, left out
+                out[key] = spec.default
+    why = kind.validate(out)
+    if why:
+        raise InputError(why[1], key=f"channel.{why[0]}")
     return out

@@ -10,14 +10,17 @@ writing leaves the previous checkpoint intact.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import netCDF4
 import numpy as np
 
 from fvsolver.errors import InputError
 from fvsolver.io.atomic import atomic_path
-from fvsolver.solvers.full import FullProblem
 from fvsolver.version import __version__
+
+if TYPE_CHECKING:  # a checkpoint takes the problem's grid, pack and unpack, duck-typed
+    from fvsolver.solvers.full import FullProblem
 
 #: long_name of every variable of a checkpoint (all dimensionless, units "1")
 LONG_NAMES = {
@@ -93,12 +96,20 @@ def read_restart(path: Path, prob: FullProblem) -> tuple[np.ndarray, dict]:
     x = prob.pack(data["u"], data["v"], data["w"], data["p"], data["s"], yl, yr)
     if not np.all(np.isfinite(x)):
         raise InputError("the checkpoint holds NaN or Inf", file=str(path), key="--resume")
-    from fvsolver.solvers.full.stepping import admissible
-
-    if not admissible(prob, x):
+    if not _usable(prob, x):
         raise InputError("the checkpoint is not a usable state (contact lines out of order or "
                          "a column of zero or negative depth)", file=str(path), key="--resume")
     return x, attrs
+
+
+def _usable(prob: FullProblem, x: np.ndarray) -> bool:
+    """Contact lines ordered, depth positive at every centre (the test the solver's steps
+    pass, ``solvers.full.stepping.admissible``, on the checkpoint's own arrays)."""
+    f = prob.unpack(x)
+    if not (np.all(np.isfinite(x)) and f["yr"] > f["yl"]):
+        return False
+    b = np.asarray(prob.channel.b(prob.centres(f["yl"], f["yr"])), dtype=float)
+    return bool(np.all(f["s"] - b > 0))
 
 
 # ---- what a checkpoint holds: the case and the stage --------------------------------------

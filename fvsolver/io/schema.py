@@ -11,59 +11,21 @@ import difflib
 import math
 import tomllib
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 from fvsolver.errors import InputError
 from fvsolver.io.toml_writer import toml_value
-from fvsolver.model.channel import SHAPE_PARAMETERS
+from fvsolver.model.shapes import channel_specs
+from fvsolver.spec import REQUIRED, Spec  # noqa: F401  (REQUIRED: re-exported)
 
-REQUIRED = object()
 #: absurd grids are refused by the schema itself (the memory estimate refuses the rest)
 MAX_NY = 100_000
 MAX_NSIGMA = 10_000
 
-
-@dataclass(frozen=True)
-class Spec:
-    """One scalar key: its kind, default and allowed range."""
-
-    kind: str  # "float" | "int" | "str" | "bool" | "list"
-    default: Any = REQUIRED
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = True
-    hi_open: bool = True
-    choices: tuple[str, ...] | None = None
-    doc: str = ""
-
-    def allowed(self) -> str:
-        if self.choices:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        if self.lo is not None and self.hi is not None:
-            return (f"a number in {'(' if self.lo_open else '['}{self.lo:g}, "
-                    f"{self.hi:g}{')' if self.hi_open else ']'}")
-        if self.lo is not None:
-            return f"a number {'>' if self.lo_open else '>='} {self.lo:g}"
-        return {"str": "a string", "bool": "true or false", "list": "a list of numbers"}.get(
-            self.kind, "a number")
-
-
-#: The case-file schema. Channel parameters and rheology laws are checked by their builders.
+#: The case-file schema. Channel parameters and rheology laws are declared by the shapes and laws
+#: and checked by their builders.
 SCHEMA: dict[str, dict[str, Spec]] = {
-    "channel": {
-        "shape": Spec("str", "parabola", choices=tuple(SHAPE_PARAMETERS)),
-        "radius_m": Spec("float", lo=0.0, doc="parabola, dimensional: b = y^2/(2R)"),
-        "coefficients": Spec("list", doc="polynomial: b = sum c_k y^k"),
-        "wavelength": Spec("float", 2.0, lo=1.0, doc="cosine, dimensionless"),
-        "amplitude_m": Spec("float", lo=0.0, doc="cosine, dimensional"),
-        "wavelength_m": Spec("float", lo=0.0, doc="cosine, dimensional"),
-        "exponent": Spec("float", 2.0, lo=2.0, lo_open=False, doc="power: b = |2y|^n"),
-        "depth_m": Spec("float", lo=0.0, doc="power, dimensional"),
-        "half_width_m": Spec("float", lo=0.0, doc="power, dimensional"),
-        "file": Spec("str", doc="table: CSV with columns y,b"),
-        "smoothing": Spec("float", lo=0.0, lo_open=False, doc="table: spline penalty"),
-    },
+    "channel": channel_specs(),  # the registered shapes' parameters (model/channel.py)
     "flow": {
         "theta_deg": Spec("float", lo=0.0, hi=90.0),
         "epsilon": Spec("float", lo=0.0, hi=10.0, hi_open=False),

@@ -12,7 +12,7 @@ cosine channel). :meth:`CaseSettings.to_dict` gives the resolved dict back (the 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any
 
@@ -53,23 +53,28 @@ class FlowTable:
 
 @dataclass(frozen=True)
 class ChannelTable:
-    """``[channel]``: the shape and the parameters of that shape (the others are None)."""
+    """``[channel]``: the shape and that shape's parameters (``values``, read-only, in the
+    case's order). A parameter reads as an attribute (``settings.channel.radius_m``); a
+    parameter the shape does not use reads None."""
 
     shape: str
-    radius_m: float | None = None
-    coefficients: tuple[float, ...] | None = None
-    wavelength: float | None = None
-    amplitude_m: float | None = None
-    wavelength_m: float | None = None
-    exponent: float | None = None
-    depth_m: float | None = None
-    half_width_m: float | None = None
-    file: str | None = None
-    smoothing: float | None = None
+    values: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return self.values.get(name)
+
+    @classmethod
+    def from_table(cls, table: Mapping[str, Any]) -> ChannelTable:
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()
+                  if k != "shape"}
+        return cls(table["shape"], MappingProxyType(values))
 
     def parameters(self) -> dict[str, Any]:
         """The shape's parameters as the channel builder takes them (``shape`` included)."""
-        return _table(self)
+        return {"shape": self.shape,
+                **{k: list(v) if isinstance(v, tuple) else v for k, v in self.values.items()}}
 
 
 @dataclass(frozen=True)
@@ -137,8 +142,9 @@ class CaseSettings:
         tables = {}
         for name, kind in TABLES.items():
             table = dict(resolved[name])
-            if name == "channel" and "coefficients" in table:
-                table["coefficients"] = tuple(table["coefficients"])
+            if name == "channel":
+                tables[name] = ChannelTable.from_table(table)
+                continue
             if name == "rheology":
                 table = {k: MappingProxyType(dict(v)) for k, v in table.items()}
             tables[name] = kind(**table)
@@ -148,5 +154,6 @@ class CaseSettings:
         """The resolved dict: ``title`` and one table per section (unused keys left out)."""
         out: dict[str, Any] = {"title": self.title}
         for name in TABLES:
-            out[name] = _table(getattr(self, name))
+            obj = getattr(self, name)
+            out[name] = obj.parameters() if name == "channel" else _table(obj)
         return out

@@ -7,17 +7,18 @@ hash of every source a kernel can depend on, so any edit of them gives a new, em
 and the kernels compile afresh on the next run; an unchanged tree finds its folder warm.
 
 The hashed sources (:func:`kernel_sources`): every package module that imports numba, every
-module of :mod:`fvsolver.kernels` and :mod:`fvsolver.laws`, and the files of laws or shapes
-registered from outside the package (:func:`add_source`, called by the registries before the
-kernels are built). ``tests/test_architecture.py`` checks that a numba module imports only
-from hashed modules.
+module of :mod:`fvsolver.kernels` and :mod:`fvsolver.laws`, and the files of laws registered
+from outside the package (by name and content, not path). Such laws register before the
+kernels are built: :func:`install` loads the plugins, then freezes the law registry.
+``tests/test_architecture.py`` checks that kernels use only names from hashed modules.
 
 The folder: ``$NUMBA_CACHE_DIR/fvsolver-<hash>`` when the user set ``NUMBA_CACHE_DIR``,
 else ``fvsolver/__pycache__/numba-<hash>`` (next to the sources, as numba's own default),
-else, where the package is read-only, ``$XDG_CACHE_HOME/fvsolver/numba-<hash>``. Older
-sibling folders are removed. The folder is set in ``numba.config.CACHE_DIR`` when
-:mod:`fvsolver.kernels` is first imported, before any kernel is decorated (numba picks the
-cache location at decoration), and stays set for the process.
+else, where the package is read-only, ``$XDG_CACHE_HOME/fvsolver/numba-<hash>``. The
+``KEEP`` most recently used sibling folders are kept, older ones removed. The folder is set
+in ``numba.config.CACHE_DIR`` when :mod:`fvsolver.kernels` is first imported, before any
+kernel is decorated (numba picks the cache location at decoration), and stays set for the
+process.
 """
 
 from __future__ import annotations
@@ -31,7 +32,6 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1]
 #: sub-packages hashed whole (the kernels and the laws they are compiled against)
 HASHED_PACKAGES = ("kernels", "laws")
-_EXTRA: list[Path] = []
 _STATE: dict[str, str] = {}
 
 
@@ -40,28 +40,22 @@ def _uses_numba(text: str) -> bool:
 
 
 def kernel_sources() -> list[Path]:
-    """The files whose content keys the cache, in a fixed order."""
+    """The files whose content keys the cache: the package's (in a fixed order), then the
+    files of laws registered from outside the package (in registration order)."""
+    from fvsolver.laws import REGISTRY
+
     out = []
     for path in sorted(PACKAGE.rglob("*.py")):
         rel = path.relative_to(PACKAGE).parts
+        if "__pycache__" in rel:
+            continue  # the cache itself (the written law dispatch)
         if rel[0] in HASHED_PACKAGES or _uses_numba(path.read_text(encoding="utf-8")):
             out.append(path)
-    return out + sorted(set(_EXTRA))
-
-
-def add_source(path: str | Path) -> None:
-    """Key the cache on one more file (a law or shape module from outside the package).
-
-    Must be called before :func:`install`; the registries do so when a class registers."""
-    path = Path(path).resolve()
-    if path in _EXTRA or PACKAGE in path.parents:
-        return
-    if "folder" in _STATE:
-        raise RuntimeError(
-            f"{path}: a kernel source was registered after the kernels' cache was set up; "
-            "import the module that defines it before the solver (or name it in "
-            "FVSOLVER_PLUGINS)")
-    _EXTRA.append(path)
+    for law in REGISTRY.values():
+        path = law.source_file()
+        if PACKAGE not in path.parents and path not in out:
+            out.append(path)
+    return out
 
 
 def source_hash() -> str:
@@ -71,7 +65,7 @@ def source_hash() -> str:
     h = hashlib.sha256(f"numba {numba.__version__} python {sys.version}".encode())
     for path in kernel_sources():
         name = (path.relative_to(PACKAGE).as_posix() if PACKAGE in path.parents
-                else path.as_posix())
+                else path.name)
         h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
@@ -99,16 +93,24 @@ def cache_folder(digest: str) -> Path:
     return base / "fvsolver" / f"numba-{digest}"
 
 
+#: the folders of this many recent source trees are kept (switching branches stays warm)
+KEEP = 4
+
+
 def _prune(folder: Path) -> None:
-    """Remove sibling folders of older sources (best effort: another process may hold one)."""
+    """Remove all but the KEEP most recently used sibling folders (best effort: another
+    process may hold one)."""
     prefix = folder.name.rsplit("-", 1)[0] + "-"
     try:
-        siblings = [p for p in folder.parent.iterdir()
-                    if p.is_dir() and p.name.startswith(prefix) and p != folder]
+        os.utime(folder)
+        siblings = sorted((p for p in folder.parent.iterdir()
+                           if p.is_dir() and p.name.startswith(prefix)),
+                          key=lambda p: p.stat().st_mtime, reverse=True)
     except OSError:
         return
-    for p in siblings:
-        shutil.rmtree(p, ignore_errors=True)
+    for p in siblings[KEEP:]:
+        if p != folder:
+            shutil.rmtree(p, ignore_errors=True)
 
 
 def install() -> Path:
@@ -117,6 +119,10 @@ def install() -> Path:
         return Path(_STATE["folder"])
     from numba.core import config
 
+    from fvsolver.laws import freeze, load_plugins
+
+    load_plugins()
+    freeze()
     folder = cache_folder(source_hash())
     folder.mkdir(parents=True, exist_ok=True)
     _prune(folder)

@@ -1,71 +1,68 @@
-"""Rheology laws as numba kernels: one scalar function per quantity, dispatched on a law code.
+"""Rheology laws as numba kernels: ``law_value(code, p, I)`` and ``law_derivative(code, p, I)``
+dispatch on the law code to the kernels of every registered law (:mod:`fvsolver.laws`).
 
 A law is a pair ``(code, p)``: an integer code and a float64 parameter array, packed by
-:class:`fvsolver.model.rheology.Law`. The NumPy implementation in
-:mod:`fvsolver.model.rheology` is the reference; ``tests/test_rheology.py`` holds
-these kernels to it.
-
-Parameter layouts (``p``):
-
-- ``CONSTANT``: ``[value]``
-- ``LINEAR``: ``[a, b]``, value = a + b I
-- ``JOP``: ``[mu_s, mu_2, I_0]``
-- ``BARKER_GRAY``: ``[mu_s, mu_2, I_0, mu_inf, alpha, I_N, A]`` (I_N and A precomputed)
-- ``SATURATING``: ``[a, b, I_s]``, value = a + b I / (1 + I/I_s) (tends to a + b I_s)
+:class:`fvsolver.model.rheology.Law`; each law's file gives its ``value_kernel(p, I)`` and
+``derivative_kernel(p, I)`` and the layout of ``p``. The dispatch is written from the registry
+when this module is first imported (a factory: the kernels that call it are compiled against
+every registered law), into a file of the kernel cache folder named by the sources' hash
+(:mod:`fvsolver.kernels.cache`), so numba can cache it. The NumPy implementation of each law
+is the reference; ``tests/test_rheology.py`` holds these kernels to it.
 """
 
 from __future__ import annotations
 
-import math
+import importlib.util
+import os
+import sys
 
 from numba import njit
 
-CONSTANT = 0
-LINEAR = 1
-JOP = 2
-BARKER_GRAY = 3
-SATURATING = 4
+from fvsolver.kernels.cache import install
+from fvsolver.laws import REGISTRY
+
+#: the codes of the built-in laws (fixed: the built-ins register first, in this order)
+CONSTANT = REGISTRY["constant"].code
+LINEAR = REGISTRY["linear"].code
+JOP = REGISTRY["jop"].code
+BARKER_GRAY = REGISTRY["barker-gray"].code
+SATURATING = REGISTRY["saturating"].code
 
 
-@njit(cache=True, error_model="numpy")
-def law_value(code, p, inertial):
-    """Value of the law at the inertial number ``inertial`` (a float >= 0)."""
-    if code == CONSTANT:
-        return p[0]
-    if code == LINEAR:
-        return p[0] + p[1] * inertial
-    if code == JOP:
-        return p[0] + (p[1] - p[0]) * inertial / (p[2] + inertial)
-    if code == SATURATING:
-        return p[0] + p[1] * inertial / (1.0 + inertial / p[2])
-    # BARKER_GRAY
-    if inertial >= p[5]:
-        return (p[0] * p[2] + p[1] * inertial + p[3] * inertial * inertial) / (p[2] + inertial)
-    if inertial <= 0.0:
-        return 0.0
-    return math.sqrt(p[4] / math.log(p[6] / inertial))
+def dispatch_source(n_laws: int) -> str:
+    """The text of the dispatch module over laws 0 .. n_laws - 1."""
+    lines = ['"""Written by fvsolver.kernels.laws from the law registry; do not edit."""',
+             "from numba import njit", "from fvsolver.laws import by_code", ""]
+    for c in range(n_laws):
+        lines += [f"_v{c} = by_code({c}).value_kernel", f"_d{c} = by_code({c}).derivative_kernel"]
+    for kind, prefix in (("value", "_v"), ("derivative", "_d")):
+        lines += ["", "", '@njit(cache=True, error_model="numpy")',
+                  f"def law_{kind}(code, p, inertial):"]
+        for c in range(n_laws - 1):
+            lines += [f"    if code == {c}:", f"        return {prefix}{c}(p, inertial)"]
+        lines.append(f"    return {prefix}{n_laws - 1}(p, inertial)")
+    return "\n".join(lines) + "\n"
 
 
-@njit(cache=True, error_model="numpy")
-def law_derivative(code, p, inertial):
-    """Derivative d(value)/dI of the law at ``inertial``."""
-    if code == CONSTANT:
-        return 0.0
-    if code == LINEAR:
-        return p[1]
-    if code == JOP:
-        return (p[1] - p[0]) * p[2] / ((p[2] + inertial) * (p[2] + inertial))
-    if code == SATURATING:
-        q = 1.0 + inertial / p[2]
-        return p[1] / (q * q)
-    if inertial >= p[5]:
-        num = p[0] * p[2] + p[1] * inertial + p[3] * inertial * inertial
-        den = p[2] + inertial
-        return ((p[1] + 2.0 * p[3] * inertial) * den - num) / (den * den)
-    if inertial <= 0.0:
-        return 0.0
-    ell = math.log(p[6] / inertial)
-    return 0.5 * math.sqrt(p[4] / ell) / (inertial * ell)
+def _dispatch_module():
+    folder = install()  # also loads the plugins and freezes the registry
+    text = dispatch_source(len(REGISTRY))
+    path = folder / "law_dispatch.py"
+    if not path.is_file() or path.read_text(encoding="utf-8") != text:
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)  # atomic: another process may be reading it
+    name = "fvsolver.kernels.law_dispatch"  # in sys.modules: numba's cache pickles it by name
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+_dispatch = _dispatch_module()
+law_value = _dispatch.law_value
+law_derivative = _dispatch.law_derivative
 
 
 @njit(cache=True, error_model="numpy")

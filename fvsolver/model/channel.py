@@ -14,31 +14,47 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from fvsolver.errors import InputError
-
-#: Parameters of each shape: (dimensionless mode, dimensional mode).
-SHAPE_PARAMETERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "parabola": ((), ("radius_m",)),
-    "polynomial": (("coefficients",), ("coefficients",)),
-    "cosine": (("wavelength",), ("amplitude_m", "wavelength_m")),
-    "power": (("exponent",), ("exponent", "depth_m", "half_width_m")),
-    "table": (("file", "smoothing"), ("file", "smoothing")),
-    "flat": ((), ()),
-}
+from fvsolver.model.shapes import SHAPES
+from fvsolver.spec import Spec
 
 
 class Channel:
-    """Base class: subclasses define ``b``, ``b_y``, ``b_yy`` and ``y_bottom``."""
+    """Base class: subclasses define ``b``, ``b_y``, ``b_yy`` and ``y_bottom``.
+
+    A subclass that sets ``name`` and ``parameters`` is a shape of case files: defining it
+    registers it (``__init_subclass__``) for case files, ``check``, the solvers and the docs.
+    ``parameters`` is a pair (dimensionless, dimensional) of ``{key: Spec}``; :meth:`build`
+    makes the channel from the resolved keys and :meth:`validate` checks them together.
+    """
 
     name = "channel"
+    #: (dimensionless, dimensional) parameters, ``{key: Spec}`` each
+    parameters: ClassVar[tuple[dict[str, Spec], dict[str, Spec]]]
     symmetric = False
     bounded = True  # False for the laterally periodic flat bed
     domain = (-math.inf, math.inf)
     y_bottom = 0.0
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "name" in cls.__dict__ and "parameters" in cls.__dict__:
+            SHAPES[cls.name] = cls
+
+    @classmethod
+    def build(cls, params: dict, dimensional: bool, case_dir: Path) -> Channel:
+        """The channel of the resolved parameters (``shape`` left out)."""
+        return cls(**params)
+
+    @classmethod
+    def validate(cls, params: dict) -> tuple[str, str] | None:
+        """(key, why) when the parameters are not allowed together, else None."""
+        return None
 
     def b(self, y):
         raise NotImplementedError
@@ -93,11 +109,25 @@ class Channel:
         return float(brentq(lambda y: float(self.b(y)) - level, a, ys[k], xtol=1e-15, rtol=1e-15))
 
 
+_COEFFICIENTS = Spec("list", doc="polynomial: b = sum c_k y^k")
+_EXPONENT = Spec("float", 2.0, lo=2.0, lo_open=False, doc="power: b = |2y|^n")
+_TABLE = {"file": Spec("str", doc="table: CSV with columns y,b"),
+          "smoothing": Spec("float", None, lo=0.0, lo_open=False,
+                            doc="table: spline penalty (default: by cross-validation)")}
+
+
 class Parabola(Channel):
     """b = y^2 / (2 R) (dimensional, R = ``radius``) or b = 4 y^2 (R = 1/8, dimensionless)."""
 
     name = "parabola"
     symmetric = True
+    parameters = ({}, {"radius_m": Spec("float", lo=0.0,
+                                        doc="parabola, dimensional: b = y^2/(2R)")})
+
+    @classmethod
+    def build(cls, params, dimensional, case_dir):
+        return cls(params["radius_m"]) if dimensional else cls()
+
 
     def __init__(self, radius: float = 0.125):
         self.radius = radius
@@ -116,6 +146,15 @@ class Polynomial(Channel):
     """b = sum_k c_k y^k; asymmetric shapes allowed."""
 
     name = "polynomial"
+    parameters = ({"coefficients": _COEFFICIENTS}, {"coefficients": _COEFFICIENTS})
+
+    @classmethod
+    def validate(cls, params):
+        if len(params["coefficients"]) < 3:
+            return "coefficients", (f"{params['coefficients']!r} is not allowed; allowed: at "
+                                    "least 3 coefficients [c0, c1, c2, ...] (degree >= 2)")
+        return None
+
 
     def __init__(self, coefficients):
         c = np.asarray(coefficients, dtype=float)
@@ -175,6 +214,16 @@ class Cosine(Channel):
 
     name = "cosine"
     symmetric = True
+    parameters = ({"wavelength": Spec("float", 2.0, lo=1.0, doc="cosine, dimensionless")},
+                  {"amplitude_m": Spec("float", lo=0.0, doc="cosine, dimensional"),
+                   "wavelength_m": Spec("float", lo=0.0, doc="cosine, dimensional")})
+
+    @classmethod
+    def build(cls, params, dimensional, case_dir):
+        if dimensional:
+            return cls(params["wavelength_m"], params["amplitude_m"])
+        return cls(params["wavelength"])
+
 
     def __init__(self, wavelength: float, amplitude: float | None = None):
         self.k = 2 * math.pi / wavelength
@@ -196,6 +245,17 @@ class Power(Channel):
 
     name = "power"
     symmetric = True
+    parameters = ({"exponent": _EXPONENT},
+                  {"exponent": _EXPONENT,
+                   "depth_m": Spec("float", lo=0.0, doc="power, dimensional"),
+                   "half_width_m": Spec("float", lo=0.0, doc="power, dimensional")})
+
+    @classmethod
+    def build(cls, params, dimensional, case_dir):
+        if dimensional:
+            return cls(params["exponent"], params["depth_m"], params["half_width_m"])
+        return cls(params["exponent"])
+
 
     def __init__(self, exponent: float, depth: float = 1.0, half_width: float = 0.5):
         self.n, self.depth, self.half = exponent, depth, half_width
@@ -219,6 +279,8 @@ class Flat(Channel):
     name = "flat"
     symmetric = True
     bounded = False
+    parameters = ({}, {})
+
 
     def b(self, y):
         return np.zeros_like(np.asarray(y, dtype=float))
@@ -236,6 +298,14 @@ class Table(Channel):
     """
 
     name = "table"
+    parameters = (_TABLE, _TABLE)
+
+    @classmethod
+    def build(cls, params, dimensional, case_dir):
+        path = case_dir / params["file"]
+        y, b = read_table(path)
+        return cls(y, b, params.get("smoothing"), source=path.name)
+
 
     def __init__(self, y, b, smoothing: float | None = None, source: str = "table"):
         y = np.asarray(y, dtype=float)
@@ -338,22 +408,6 @@ class ScaledChannel(Channel):
 
 
 def make_channel(table: dict, dimensional: bool, case_dir: Path) -> Channel:
-    """Build a channel from a validated ``[channel]`` table."""
-    shape = table["shape"]
-    if shape == "parabola":
-        return Parabola(table["radius_m"]) if dimensional else Parabola()
-    if shape == "polynomial":
-        return Polynomial(table["coefficients"])
-    if shape == "cosine":
-        if dimensional:
-            return Cosine(table["wavelength_m"], table["amplitude_m"])
-        return Cosine(table["wavelength"])
-    if shape == "power":
-        if dimensional:
-            return Power(table["exponent"], table["depth_m"], table["half_width_m"])
-        return Power(table["exponent"])
-    if shape == "flat":
-        return Flat()
-    path = case_dir / table["file"]
-    y, b = read_table(path)
-    return Table(y, b, table.get("smoothing"), source=path.name)
+    """Build a channel from a validated ``[channel]`` table (its registered shape's build)."""
+    params = {k: v for k, v in table.items() if k != "shape"}
+    return SHAPES[table["shape"]].build(params, dimensional, case_dir)

@@ -1,7 +1,9 @@
 """Rheology laws mu1(I), N1(I), N2(I) and the steady inertial number of (4.13).
 
-Every law is evaluated here with NumPy (the reference implementation) and in
-:mod:`fvsolver.kernels.laws` with numba, from the same packed parameters.
+Each law is a registered :class:`fvsolver.laws.LawType` (one file per law in
+:mod:`fvsolver.laws`), which gives its NumPy value (the reference implementation), derivative,
+inverse and its numba kernels over the same packed parameters. :class:`Law` is one law with
+its parameters; :func:`make_law` builds it from a case-file table.
 
 The stress coefficients of the leading-order stress (4.5)-(4.8) are
 
@@ -17,35 +19,28 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
 from fvsolver.errors import InputError, PhysicsError
-from fvsolver.kernels import laws as _k
+from fvsolver.laws import I_MAX, I_MIN, N_GRID, REGISTRY, LawType, bracket_roots
+from fvsolver.laws.barker_gray import constants as barker_gray_constants
+from fvsolver.laws.barker_gray import well_posedness as barker_gray_well_posedness
+from fvsolver.spec import REQUIRED
 
-#: Parameters of each law, in the order they are packed for the kernels.
-LAW_PARAMETERS: dict[str, tuple[str, ...]] = {
-    "constant": ("value",),
-    "linear": ("a", "b"),
-    "jop": ("mu_s", "mu_2", "I_0"),
-    "barker-gray": ("mu_s", "mu_2", "I_0", "mu_inf", "alpha"),
-    "saturating": ("a", "b", "I_s"),
-}
-LAW_CODES = {
-    "constant": _k.CONSTANT,
-    "linear": _k.LINEAR,
-    "jop": _k.JOP,
-    "barker-gray": _k.BARKER_GRAY,
-    "saturating": _k.SATURATING,
-}
-#: Which laws each coefficient accepts (interface.md).
-ALLOWED_LAWS = {
-    "mu1": ("constant", "linear", "jop", "barker-gray", "saturating"),
-    "N1": ("constant", "linear", "saturating"),
-    "N2": ("constant", "linear", "saturating"),
-}
+__all__ = ["I_MAX", "I_MIN", "N_GRID", "Law", "Rheology", "SteadyState", "allowed_laws",
+           "barker_gray_constants", "barker_gray_well_posedness", "bracket_roots",
+           "law_parameters", "make_law", "make_rheology"]
 
-# Search range for inertial numbers: roots are bracketed on a log grid over it.
-I_MIN, I_MAX, N_GRID = 1e-9, 1e4, 4001
+COEFFICIENTS = ("mu1", "N1", "N2")
+
+
+def law_parameters(name: str) -> tuple[str, ...]:
+    """The parameters of law ``name``, in the order they are packed for the kernels."""
+    return tuple(REGISTRY[name].parameters)
+
+
+def allowed_laws(coefficient: str) -> tuple[str, ...]:
+    """The registered laws that ``coefficient`` (mu1, N1 or N2) accepts."""
+    return tuple(n for n, t in REGISTRY.items() if coefficient in t.coefficients)
 
 
 def _close(word: str, options) -> str:
@@ -62,13 +57,17 @@ class Law:
     packed: np.ndarray = field(repr=False, compare=False)
 
     @property
+    def kind(self) -> type[LawType]:
+        """The law's type (its file in :mod:`fvsolver.laws`)."""
+        return REGISTRY[self.name]
+
+    @property
     def code(self) -> int:
-        return LAW_CODES[self.name]
+        return self.kind.code
 
     @property
     def is_constant(self) -> bool:
-        return self.name == "constant" or (
-            self.name in ("linear", "saturating") and self.params["b"] == 0.0)
+        return self.kind.is_constant(self.params)
 
     @property
     def is_zero(self) -> bool:
@@ -76,128 +75,37 @@ class Law:
 
     def __call__(self, inertial):
         """Value at ``inertial`` (scalar or array), NumPy reference implementation."""
-        i = np.asarray(inertial, dtype=float)
-        q = self.params
-        if self.name == "constant":
-            out = np.full_like(i, q["value"])
-        elif self.name == "linear":
-            out = q["a"] + q["b"] * i
-        elif self.name == "jop":
-            out = q["mu_s"] + (q["mu_2"] - q["mu_s"]) * i / (q["I_0"] + i)
-        elif self.name == "saturating":
-            out = q["a"] + q["b"] * i / (1 + i / q["I_s"])
-        else:
-            i_n, big_a = self.packed[5], self.packed[6]
-            upper = _bg_upper(q, i)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                lower = np.sqrt(q["alpha"] / np.log(big_a / np.maximum(i, 1e-300)))
-            out = np.where(i >= i_n, upper, np.where(i > 0, lower, 0.0))
+        out = self.kind.value(self, np.asarray(inertial, dtype=float))
         return out if out.ndim else float(out)
 
     def derivative(self, inertial):
         """d(value)/dI at ``inertial``, analytic (NumPy)."""
-        i = np.asarray(inertial, dtype=float)
-        q = self.params
-        if self.name == "constant":
-            out = np.zeros_like(i)
-        elif self.name == "linear":
-            out = np.full_like(i, q["b"])
-        elif self.name == "jop":
-            out = (q["mu_2"] - q["mu_s"]) * q["I_0"] / (q["I_0"] + i) ** 2
-        elif self.name == "saturating":
-            out = q["b"] / (1 + i / q["I_s"]) ** 2
-        else:
-            i_n, big_a = self.packed[5], self.packed[6]
-            upper = _bg_upper_derivative(q, i)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ell = np.log(big_a / np.maximum(i, 1e-300))
-                lower = 0.5 * np.sqrt(q["alpha"] / ell) / (i * ell)
-            out = np.where(i >= i_n, upper, np.where(i > 0, lower, 0.0))
+        out = self.kind.derivative(self, np.asarray(inertial, dtype=float))
         return out if out.ndim else float(out)
 
     def inverse(self, value: float) -> float | None:
         """The inertial number I > 0 with law(I) = value, or None if there is none.
 
-        Analytic for ``linear`` and ``jop``; bracketed on a log grid otherwise (the law is
-        increasing for every admissible parameter set, which the bracketing does not assume).
+        Analytic where the law gives it (``linear``, ``jop``); bracketed on a log grid
+        otherwise (no monotonicity assumed).
         """
-        q = self.params
-        if self.name == "constant":
-            return None
-        if self.name == "linear":
-            if q["b"] == 0.0:
-                return None
-            i = (value - q["a"]) / q["b"]
-            return i if i > 0 else None
-        if self.name == "jop":
-            if not q["mu_s"] < value < q["mu_2"]:
-                return None
-            return q["I_0"] * (value - q["mu_s"]) / (q["mu_2"] - value)
-        roots = bracket_roots(lambda i: self(i) - value)
-        return roots[0] if roots else None
+        return self.kind.inverse(self, value)
+
+    def asymptote(self) -> tuple[float, float]:
+        """(c, k): the law ~ c I^k as I -> infinity."""
+        return self.kind.asymptote(self.params)
+
+    def scaled(self, s: float) -> Law:
+        """The law s N(I) (for laws linear in their ``scaled_parameters``)."""
+        if not self.kind.scaled_parameters:
+            raise ValueError(f"law {self.name!r} cannot be scaled")
+        params = dict(self.params)
+        for k in self.kind.scaled_parameters:
+            params[k] = s * params[k]
+        return Law(self.name, params, self.kind.pack(params))
 
     def to_dict(self) -> dict:
         return {"law": self.name, **self.params}
-
-
-def _bg_upper(q, i):
-    return (q["mu_s"] * q["I_0"] + q["mu_2"] * i + q["mu_inf"] * i**2) / (q["I_0"] + i)
-
-
-def _bg_upper_derivative(q, i):
-    num = q["mu_s"] * q["I_0"] + q["mu_2"] * i + q["mu_inf"] * i**2
-    den = q["I_0"] + i
-    return ((q["mu_2"] + 2 * q["mu_inf"] * i) * den - num) / den**2
-
-
-def barker_gray_well_posedness(q: dict, inertial):
-    """Barker & Gray (2017) eq. (3.9): F = 4x^2 - 4x + mu^2 (1 - x/2)^2, x = I mu'/mu.
-
-    Evaluated with the unregularised law (the I >= I_N branch). The law is well-posed where
-    F < 0; I_N is the lowest root, where F changes sign from + to -.
-    """
-    i = np.asarray(inertial, dtype=float)
-    mu = _bg_upper(q, i)
-    x = i * _bg_upper_derivative(q, i) / mu
-    return 4 * x**2 - 4 * x + mu**2 * (1 - x / 2) ** 2
-
-
-def barker_gray_constants(q: dict) -> tuple[float, float]:
-    """I_N (lowest root of the well-posedness function) and A of the regularised branch."""
-    roots = bracket_roots(lambda i: barker_gray_well_posedness(q, i), I_MIN, 10.0)
-    falling = [r for r in roots if barker_gray_well_posedness(q, r * 1.001) < 0]
-    if not falling:
-        raise InputError(
-            f"barker-gray parameters {q} give no well-posed range of I "
-            "(4x^2 - 4x + mu^2 (1 - x/2)^2 never becomes negative for 1e-9 < I < 10)",
-            key="rheology.mu1",
-        )
-    i_n = falling[0]
-    mu_n = float(_bg_upper(q, i_n))
-    big_a = i_n * math.exp(q["alpha"] * (q["I_0"] + i_n) ** 2 / (mu_n * (q["I_0"] + i_n)) ** 2)
-    return i_n, big_a
-
-
-def bracket_roots(fun, lo: float = I_MIN, hi: float = I_MAX, n: int = N_GRID) -> list[float]:
-    """All sign changes of ``fun`` on a log grid over [lo, hi], each refined with brentq.
-
-    Never assumes monotonicity (design fact 7).
-    """
-    grid = np.logspace(math.log10(lo), math.log10(hi), n)
-    vals = np.asarray(fun(grid), dtype=float)
-    roots = []
-    for k in np.nonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) <= 0)[0]:
-        a, b = grid[k], grid[k + 1]
-        fa, fb = vals[k], vals[k + 1]
-        if fa == 0.0:
-            r = a
-        elif fb == 0.0:
-            continue  # counted as the left end of the next interval
-        else:
-            r = brentq(lambda x: float(fun(x)), a, b, xtol=1e-15, rtol=1e-15, maxiter=200)
-        if not roots or abs(r - roots[-1]) > 1e-12 * r:
-            roots.append(float(r))
-    return roots
 
 
 def make_law(spec, coefficient: str) -> Law:
@@ -213,7 +121,7 @@ def make_law(spec, coefficient: str) -> Law:
             f"{spec!r} is not a law table; expected e.g. {{ law = \"constant\", value = 0.1 }}",
             key=key
         )
-    allowed = ALLOWED_LAWS[coefficient]
+    allowed = allowed_laws(coefficient)
     name = spec.get("law")
     if name is None:
         raise InputError(f"missing 'law'; allowed: {', '.join(allowed)}", key=key)
@@ -223,7 +131,8 @@ def make_law(spec, coefficient: str) -> Law:
             f"allowed: {', '.join(allowed)}",
             key=key,
         )
-    names = LAW_PARAMETERS[name]
+    kind = REGISTRY[name]
+    names = tuple(kind.parameters)
     params: dict[str, float] = {}
     for k, v in spec.items():
         if k == "law":
@@ -237,36 +146,20 @@ def make_law(spec, coefficient: str) -> Law:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise InputError(f"{k} = {v!r}: must be a finite number", key=key)
         params[k] = float(v)
+    for k, p in kind.parameters.items():
+        if k not in params and p.default is not REQUIRED:
+            params[k] = float(p.default)
     missing = [k for k in names if k not in params]
     if missing:
         raise InputError(f"law {name!r} needs {', '.join(missing)}", key=key)
-    _check_law(name, params, key)
-    packed = np.array([params[k] for k in names], dtype=np.float64)
-    if name == "barker-gray":
-        i_n, big_a = barker_gray_constants(params)
-        packed = np.append(packed, [i_n, big_a])
-    return Law(name, params, packed)
-
-
-def _check_law(name: str, q: dict, key: str) -> None:
-    def bad(msg):
-        raise InputError(msg, key=key)
-
-    if name in ("jop", "barker-gray"):
-        if not q["mu_s"] > 0:
-            bad(f"mu_s = {q['mu_s']}: must be > 0")
-        if not q["mu_2"] > q["mu_s"]:
-            bad(f"mu_2 = {q['mu_2']}: must be > mu_s = {q['mu_s']}")
-        if not q["I_0"] > 0:
-            bad(f"I_0 = {q['I_0']}: must be > 0")
-    if name == "saturating" and not q["I_s"] > 0:
-        bad(f"I_s = {q['I_s']}: must be > 0 (the law a + b I/(1 + I/I_s) saturates at "
-            "a + b I_s for I >> I_s)")
-    if name == "barker-gray":
-        if not q["mu_inf"] >= 0:
-            bad(f"mu_inf = {q['mu_inf']}: must be >= 0")
-        if not q["alpha"] > 0:
-            bad(f"alpha = {q['alpha']}: must be > 0")
+    for k, p in kind.parameters.items():
+        if (p.lo is not None and (params[k] <= p.lo if p.lo_open else params[k] < p.lo)) or (
+                p.hi is not None and (params[k] >= p.hi if p.hi_open else params[k] > p.hi)):
+            raise InputError(f"{k} = {params[k]}: must be {p.allowed()}", key=key)
+    why = kind.check(params)
+    if why:
+        raise InputError(why, key=key)
+    return Law(name, params, kind.pack(params))
 
 
 @dataclass(frozen=True)

@@ -28,11 +28,12 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-#: the order in which "auto" tries the back-ends (fastest first, measured)
-AUTO_ORDER = ("pardiso", "superlu")
 #: below this many rows "auto" takes SuperLU without loading PARDISO (measured: SuperLU is
 #: faster on the reference scene's matrices up to 64 x 16, PARDISO from 128 x 32, half domain)
-AUTO_PARDISO_MIN_SIZE = 6000
+from fvsolver.options import AUTO_PARDISO_MIN_SIZE
+
+#: the order in which "auto" tries the back-ends (fastest first, measured)
+AUTO_ORDER = ("pardiso", "superlu")
 #: every back-end this module knows
 BACKENDS = ("pardiso", "superlu")
 
@@ -95,8 +96,8 @@ class _SuperLU:
         except RuntimeError as exc:  # "Factor is exactly singular"
             raise SingularMatrix(str(exc)) from None
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        return self._lu.solve(b)
+    def solve(self, b: np.ndarray, transpose: bool = False) -> np.ndarray:
+        return self._lu.solve(b, trans="T" if transpose else "N")
 
     @property
     def fill(self) -> int:
@@ -155,7 +156,7 @@ def _pardiso_solver(mod):
 
 
 class _Nan:
-    def solve(self, b: np.ndarray) -> np.ndarray:
+    def solve(self, b: np.ndarray, transpose: bool = False) -> np.ndarray:
         return np.full(b.shape, np.nan)
 
 
@@ -186,7 +187,11 @@ class _Pardiso:
         res = float(np.max(np.abs(self._a @ x - b))) if b.size else 0.0
         return x, bool(np.all(np.isfinite(x)) and res <= PARDISO_CHECK_RTOL * scale)
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
+    def solve(self, b: np.ndarray, transpose: bool = False) -> np.ndarray:
+        if transpose:  # A^T x = b: a factorisation of A^T, made once, checked as A's
+            if getattr(self, "_transposed", None) is None:
+                self._transposed = _Pardiso(sp.csc_matrix(self._csc.T))
+            return self._transposed.solve(b)
         if self.fallback is None:
             x, ok = self._checked(b)
             if not ok and self._solver.iparm[7] < PARDISO_MORE_REFINEMENT:
@@ -230,11 +235,18 @@ class Factorization:
         else:
             self._impl = _SuperLU(a)
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
+    def solve(self, b: np.ndarray, transpose: bool = False) -> np.ndarray:
+        """A^{-1} b, or A^{-T} b with ``transpose``."""
         b = np.asarray(b, dtype=float)
         if b.shape[0] != self.shape[0]:
             raise ValueError(f"right-hand side of length {b.shape[0]} for a {self.shape} matrix")
-        return self._impl.solve(b)
+        return self._impl.solve(b, transpose)
+
+    @property
+    def superlu(self):
+        """scipy's SuperLU object (its L, U and permutations: the sign of det A, as
+        :func:`fvsolver.solvers.full.stability.lu_det_sign` reads it), or None for PARDISO."""
+        return self._impl._lu if isinstance(self._impl, _SuperLU) else None
 
 
 def factorize(a, backend: str = "auto") -> Factorization:

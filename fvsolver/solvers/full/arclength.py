@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from fvsolver.errors import SolverError
+from fvsolver.solvers.direct import factorize
 from fvsolver.solvers.full.diagnostics import smallest_singular_value
 from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.problem import FullProblem
@@ -129,7 +129,7 @@ class Arclength:
                      [sp.csr_matrix(cx[None, :]), sp.csr_matrix(np.array([[cl]]))]],
                     format="csc")
         self.factorisations += 1
-        return spla.splu(a)
+        return factorize(a, backend="superlu")  # SuperLU: the sign of det is read from it
 
     def tangent(self, x, lam, prev=None, direction: float = 1.0, jac=None):
         """(t_x, t_lam, det sign) at (x, lam); orientation from ``prev`` = (t_x, t_lam), or
@@ -156,7 +156,7 @@ class Arclength:
             sgn = 1.0 if tl * direction >= 0 else -1.0
         else:
             sgn = 1.0 if self.dot(tx, tl, *prev) >= 0 else -1.0
-        return sgn * tx, sgn * tl, lu_det_sign(lu)
+        return sgn * tx, sgn * tl, lu_det_sign(lu.superlu)
 
     def correct(self, xp, lp, tx, tl):
         """Newton on R(x, lam) = 0, <t, X - X_p> = 0 from the predictor; (x, lam, its) or
@@ -381,7 +381,7 @@ def newton(prob, x, tol: float, max_iter: int = 12):
         if float(np.max(np.abs(r))) <= tol:
             return x
         try:
-            x = x - spla.splu(prob.jacobian(x, r).tocsc()).solve(r)
+            x = x - factorize(prob.jacobian(x, r).tocsc()).solve(r)
         except RuntimeError:
             return None
     return None

@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
+from fvsolver.solvers.direct import factorize
 from fvsolver.solvers.full.problem import FullProblem
 
 #: a path end where the smallest singular value fell by more than this is a turning point
@@ -29,14 +29,14 @@ def smallest_singular_value(prob: FullProblem, x: np.ndarray, iterations: int = 
     dr = sp.diags(1.0 / np.where(rmax > 0, rmax, 1.0))
     js = (dr @ jac @ dc).tocsc()
     try:
-        lu = spla.splu(js)
+        lu = factorize(js)
     except RuntimeError:  # exactly singular
         return 0.0
     v = np.random.default_rng(0).standard_normal(js.shape[0])
     v /= np.linalg.norm(v)
     lam = 0.0
     for _ in range(iterations):
-        w = lu.solve(lu.solve(v, trans="T"))
+        w = lu.solve(lu.solve(v, transpose=True))
         nw = float(np.linalg.norm(w))
         if not np.isfinite(nw) or nw == 0.0:
             return 0.0

@@ -5,27 +5,16 @@ from __future__ import annotations
 import copy
 from dataclasses import replace
 
-import numpy as np
-
-from fvsolver.model.rheology import LAW_PARAMETERS, Law, Rheology
+from fvsolver.model.rheology import Law, Rheology
 from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.problem import FullProblem
-
-#: the coefficients of each normal-stress law that scale with the strength s (the law is
-#: linear in them: s N(I) has these multiplied by s)
-_SCALED = {"constant": ("value",), "linear": ("a", "b"), "saturating": ("a", "b")}
 
 
 # ---- one-parameter families ---------------------------------------------------------------
 def scaled_law(law: Law, s: float) -> Law:
-    """The law s N(I) (constant, linear and saturating laws are linear in their a, b)."""
-    if law.name not in _SCALED:
-        raise ValueError(f"law {law.name!r} cannot be scaled")
-    params = dict(law.params)
-    for k in _SCALED[law.name]:
-        params[k] = s * params[k]
-    packed = np.array([params[k] for k in LAW_PARAMETERS[law.name]], dtype=np.float64)
-    return Law(law.name, params, packed)
+    """The law s N(I) (laws linear in their ``scaled_parameters``: constant, linear and
+    saturating in a, b)."""
+    return law.scaled(s)
 
 
 def family(prob: FullProblem, parameter: str, half: bool = False):
