@@ -170,3 +170,51 @@ def test_the_flat_bed_is_exempt(tmp_path):
 def test_regularisation_out_of_range_is_refused(lab_case, capsys):
     assert main(["check", str(lab_case), "--set", "solver.regularisation=1.0"]) == 2
     assert "solver.regularisation" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("b", [-1e-3, -1e-5, -1e-7])
+def test_jop_with_n2_linear_in_i_is_refused_for_every_negative_slope(b):
+    """mu1/C -> 0 as I -> infinity (Jop bounded, C ~ -b I/3): no steady state, however small
+    |b|, even where mu1/C falls below tan(theta) only beyond the kernel's cap I = 1e4."""
+    theta = math.radians(29.0)
+    rh = make_rheology({"mu1": GLASS_BEADS, "N1": 0.1, "N2": {"law": "linear", "a": -0.1,
+                                                                "b": b}})
+    i0 = rh.steady_inertial_number(theta).I0
+    an = analyse(rh, theta, i0)
+    # C = 1 + (N1 - N2)/3 = 1 + (0.2 - b I)/3: the quadratic of _jop_linear_n1_roots with
+    # a = 0.2 and slope -b, its roots in the cancellation-free form (qa is tiny)
+    t, ms, m2, i_0 = math.tan(theta), GLASS_BEADS["mu_s"], GLASS_BEADS["mu_2"], GLASS_BEADS["I_0"]
+    qa, qb = -t * b / 3, t * (1 + 0.2 / 3) - t * b * i_0 / 3 - m2
+    qc = (t * (1 + 0.2 / 3) - ms) * i_0
+    q = -0.5 * (qb - math.sqrt(qb * qb - 4 * qa * qc))  # qb < 0
+    lo, hi = sorted((qc / q, q / qa))
+    assert i0 == pytest.approx(lo, rel=1e-10)
+    assert not an.well_posed and an.ratio_limit == 0.0
+    assert an.I_fall == pytest.approx(hi, rel=1e-8)
+    assert an.beyond_cap == (hi > I_CAP)
+    assert "falls below tan(theta)" in an.refusal()
+
+
+def test_a_bounded_limit_above_tan_theta_is_admissible_and_below_it_refused():
+    """Barker-Gray mu1 ~ mu_inf I against C ~ (b1 - b2) I/3: mu1/C -> 3 mu_inf/(b1 - b2)."""
+    theta = math.radians(27.0)
+    laws = {"mu1": {"law": "barker-gray", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0.279,
+                    "mu_inf": 0.05, "alpha": 1.9},
+            "N1": {"law": "linear", "a": 0.05, "b": 0.1},
+            "N2": {"law": "linear", "a": -0.02, "b": -0.15}}
+    rh = make_rheology(laws)
+    an = analyse(rh, theta, rh.steady_inertial_number(theta).I0)
+    assert an.ratio_limit == pytest.approx(3 * 0.05 / 0.25 / math.tan(theta), rel=1e-12)
+    assert an.well_posed  # 0.6 > tan(27 deg) = 0.5095
+    laws["N2"] = {"law": "linear", "a": -0.02, "b": -0.25}  # limit 3 * 0.05 / 0.35 = 0.43
+    rh = make_rheology(laws)
+    an = analyse(rh, theta, rh.steady_inertial_number(theta).I0)
+    assert an.ratio_limit < 1 and not an.well_posed
+
+
+def test_check_refuses_the_issue_21_case(capsys):
+    code = main(["check", "cases/parabola-29deg", "--set",
+                 'rheology.N2={law="linear",a=-0.1,b=-1e-5}'])
+    err = capsys.readouterr()
+    assert code == 2, err
+    assert "beyond the kernel's cap I = 10000" in err.out + err.err

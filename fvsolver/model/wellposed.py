@@ -13,6 +13,14 @@ Two questions, both answered on a dense log grid of the inertial number I:
    on grids too coarse to resolve the surface layer. :func:`analyse` finds where mu1/C peaks,
    where it falls below tan(theta) and what would fix it.
 
+   The scan covers [I0, I_CAP] (I_CAP = 1e4, the cap the stress kernel puts on I where
+   p -> 0), but the continuum problem has no cap: beyond it the verdict comes from each law's
+   behaviour as I -> infinity (``LawType.asymptote``: law ~ c I^k), so that it does not
+   depend on where the cap sits. With C ~ c_C I^k_C and mu1 ~ c_mu I^k_mu, mu1/C tends to
+   +infinity (k_mu > k_C), to 0 (k_mu < k_C: refused) or to c_mu/c_C (refused below
+   tan(theta)); c_C < 0 means C reaches zero beyond the cap (refused). So a Jop mu1 (bounded)
+   with N2 = a + b I, b < 0, is refused for every b, however small: mu1/C -> 0.
+
    The reserve mu1/C / tan(theta) - 1 at the cap matters too: in the surface layer the shear
    direction must satisfy cos(angle from the vertical) = tan(theta) C / mu1, so a small
    reserve forces a nearly vertical shear (a steep, thin surface layer). A reserve below
@@ -111,6 +119,10 @@ class Analysis:
     ratio_min_tail: float  # the smallest ratio beyond the peak (the surface reserve)
     fixes: tuple[str, ...]
     window: tuple[tuple[float, float], ...]  # first-order well-posed intervals of mu1
+    #: lim mu1/(C tan theta) as I -> infinity, from the laws' asymptotes (inf: rises)
+    ratio_limit: float = math.inf
+    #: True when the fall (or C = 0) lies beyond the cap, found from the asymptotes
+    beyond_cap: bool = False
 
     @property
     def well_posed(self) -> bool:
@@ -118,7 +130,8 @@ class Analysis:
 
     @property
     def fragile(self) -> bool:
-        return self.well_posed and self.ratio_min_tail - 1 < FRAGILE_RESERVE
+        return self.well_posed and min(self.ratio_min_tail, self.ratio_limit) - 1 < \
+            FRAGILE_RESERVE
 
     def i0_in_window(self) -> bool:
         return any(a <= self.I0 <= b for a, b in self.window)
@@ -128,7 +141,9 @@ class Analysis:
         t = math.tan(self.theta)
         head = (f"mu1/C over I0 = {self.I0:.4g} .. {I_CAP:g} (the kernel's cap): peaks at "
                 f"I = {self.I_peak:.4g} ({self.ratio_peak * t:.4g} = {self.ratio_peak:.4f} "
-                f"tan(theta)), {self.ratio_cap * t:.4g} at the cap")
+                f"tan(theta)), {self.ratio_cap * t:.4g} at the cap, "
+                + ("rising without bound" if math.isinf(self.ratio_limit) else
+                   f"{self.ratio_limit * t:.4g}") + " as I -> infinity (the laws' asymptotes)")
         if not self.well_posed:
             verdict = "NOT admissible for the full solver: " + self.reason()
         elif self.fragile:
@@ -153,11 +168,16 @@ class Analysis:
 
     def reason(self) -> str:
         t = math.tan(self.theta)
+        beyond = (f" (beyond the kernel's cap I = {I_CAP:g}: decided from the laws' behaviour "
+                  "as I -> infinity, " + ("C ~ c I^k with c < 0" if self.ratio_limit < 0 else
+                                          f"mu1/C -> {self.ratio_limit * t:.4g}")
+                  + ")") if self.beyond_cap else ""
         if self.I_C_zero is not None and (self.I_fall is None or self.I_C_zero <= self.I_fall):
-            return (f"C(I) = 1 + (N1 - N2)/3 reaches 0 at I = {self.I_C_zero:.4g}, so the "
-                    "normal stresses change sign near the free surface (where I grows "
+            return (f"C(I) = 1 + (N1 - N2)/3 reaches 0 at I = {self.I_C_zero:.4g}{beyond}, so "
+                    "the normal stresses change sign near the free surface (where I grows "
                     "without bound)")
-        return (f"mu1/C falls below tan(theta) = {t:.4g} at I = {self.I_fall:.4g} (it peaks "
+        return (f"mu1/C falls below tan(theta) = {t:.4g} at I = {self.I_fall:.4g}{beyond} "
+                f"(it peaks "
                 f"at I = {self.I_peak:.4g} with {self.ratio_peak * t:.4g}); I grows without "
                 f"bound towards the free surface wherever u_y != 0 (up to the cap "
                 f"{I_CAP:g}), so the surface layer cannot carry the stress and no steady "
@@ -206,13 +226,61 @@ def _scan(rheology: Rheology, theta: float, i0: float):
             float(np.min(tail)) if tail.size else float("nan"))
 
 
+def _leading(terms) -> tuple[float, float]:
+    """(c, k) of the leading term of a sum of terms c I^k as I -> infinity."""
+    powers: dict[float, float] = {}
+    for c, k in terms:
+        powers[k] = powers.get(k, 0.0) + c
+    nonzero = [(k, c) for k, c in powers.items() if c != 0.0]
+    if not nonzero:
+        return 0.0, 0.0
+    k, c = max(nonzero)
+    return c, k
+
+
+def ratio_limit(rheology: Rheology, theta: float) -> float:
+    """lim mu1/(C tan theta) as I -> infinity from the laws' asymptotes: inf when it rises
+    without bound, -1 when C ends negative (C = 0 somewhere beyond)."""
+    c_mu, k_mu = rheology.mu1.asymptote()
+    (c1, k1), (c2, k2) = rheology.N1.asymptote(), rheology.N2.asymptote()
+    c_c, k_c = _leading([(1.0, 0.0), (c1 / 3, k1), (-c2 / 3, k2)])
+    if c_c <= 0:
+        return -1.0
+    if k_mu > k_c:
+        return math.inf if c_mu > 0 else 0.0
+    if k_mu < k_c:
+        return 0.0
+    return c_mu / (c_c * math.tan(theta))
+
+
+def _beyond_cap(rheology: Rheology, theta: float) -> tuple[float | None, float | None]:
+    """(I_fall, I_C_zero) beyond the cap, for laws whose limit refuses them: the first
+    crossing on a log grid up to 1e100, refined; inf where the grid does not reach it."""
+    grid = np.logspace(math.log10(I_CAP), 100.0, 4001)
+    with np.errstate(over="ignore", invalid="ignore"):
+        r, c = _ratio(rheology, theta, grid)
+    neg = np.nonzero(c <= 0)[0]
+    if neg.size:
+        k = neg[0]
+        i_c = float(brentq(lambda x: float(rheology.C(x)), grid[k - 1], grid[k])) if k else \
+            float(grid[0])
+        return None, i_c
+    below = np.nonzero(r < 1.0)[0]
+    if not below.size:
+        return math.inf, None
+    k = below[0]
+    g = lambda x: float(_ratio(rheology, theta, np.array([x]))[0][0]) - 1.0  # noqa: E731
+    return (float(brentq(g, grid[k - 1], grid[k])) if k else float(grid[0])), None
+
+
 def admissible(rh: Rheology, theta: float) -> bool:
     try:
         i0 = rh.steady_inertial_number(theta).I0
     except ValueError:
         return False
     *_, i_fall, i_c_zero, _, tail = _scan(rh, theta, i0)
-    return i_fall is None and i_c_zero is None and tail - 1 >= TARGET_RESERVE
+    return (i_fall is None and i_c_zero is None and tail - 1 >= TARGET_RESERVE
+            and ratio_limit(rh, theta) - 1 >= TARGET_RESERVE)
 
 
 def _suggest(rheology: Rheology, theta: float) -> tuple[str, ...]:
@@ -255,10 +323,15 @@ def _suggest(rheology: Rheology, theta: float) -> tuple[str, ...]:
 def analyse(rheology: Rheology, theta: float, i0: float, suggest: bool = True) -> Analysis:
     """The admissibility of the laws for the full problem at slope ``theta`` (radians)."""
     i_peak, r_peak, i_fall, i_c_zero, r_cap, r_tail = _scan(rheology, theta, i0)
+    r_inf = ratio_limit(rheology, theta)
+    beyond = i_fall is None and i_c_zero is None and r_inf < 1.0
+    if beyond:
+        i_fall, i_c_zero = _beyond_cap(rheology, theta)
     ill = i_fall is not None or i_c_zero is not None
     fixes = _suggest(rheology, theta) if (ill and suggest) else ()
     laws = ", ".join(f"{k} = {getattr(rheology, k).to_dict()}" for k in ("mu1", "N1", "N2"))
     return Analysis(theta=theta, I0=i0, I_peak=i_peak, ratio_peak=r_peak, I_fall=i_fall,
                     I_C_zero=i_c_zero, ratio_cap=r_cap, ratio_min_tail=r_tail, fixes=fixes,
                     window=tuple(first_order_window(rheology.mu1)), _laws_text=laws,
-                    margin=threshold_margin(rheology, theta))
+                    margin=threshold_margin(rheology, theta), ratio_limit=r_inf,
+                    beyond_cap=beyond)
