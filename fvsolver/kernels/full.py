@@ -22,7 +22,7 @@ XX, YY, ZZ, XY, XZ, YZ = 0, 1, 2, 3, 4, 5
 
 
 @njit(cache=True, error_model="numpy")
-def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY):
+def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY, wsurf=None):
     n, ny = u.shape
     nk = 2 * n + 1
     nj = 2 * ny + 1
@@ -82,6 +82,8 @@ def _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY):
         for k in range(n - 1):
             W[2 * k + 2, jj] = w[k, j]
         W[nk - 1, jj] = eps * SY[jj] * V[nk - 1, jj]
+        if wsurf is not None:  # the surface's own rate (transient: W = s_t + eps s_y V)
+            W[nk - 1, jj] += wsurf[j]
         for k in range(n):
             kk = 2 * k + 1
             W[kk, jj] = 0.5 * (W[kk - 1, jj] + W[kk + 1, jj])
@@ -118,15 +120,18 @@ def _d_sigma(F, kk, jj, nk, dsig):
 
 @njit(cache=True, error_model="numpy")
 def lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3, i_char,
-                   delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT):
-    """Fill the lattice fields, gradients G, strain rates D, stress SIG and inertial number."""
+                   delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT, wsurf=None):
+    """Fill the lattice fields, gradients G, strain rates D, stress SIG and inertial number.
+
+    ``wsurf`` (ny, optional): the Eulerian surface rate s_t of each column, added to W at the
+    surface (the transient solver; None, the steady problem, is bit-identical)."""
     n, ny = u.shape
     nk = 2 * n + 1
     nj = 2 * ny + 1
     L = yr - yl
     dxi = 1.0 / ny
     dsig = 1.0 / n
-    _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY)
+    _fill_lattice(u, v, w, p, s, yl, yr, b_f, by_f, eps, U, V, W, P, S, H, SY, wsurf)
     for kk in range(nk):
         sg = kk / (2.0 * n)
         for jj in range(1, nj - 1):
@@ -206,9 +211,10 @@ def residual(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, 
 @njit(cache=True, error_model="numpy")
 def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1, c2, p2, c3,
                   p3, i_char, delta, has_n1, control, area, rx, ry, rz, rc, edges, work,
-                  small):
+                  small, wsurf=None):
     """:func:`residual` with its work arrays given: ``work`` (WORK_PLANES, 2n+1, 2ny+1) and
-    ``small`` (WORK_ROWS, 2ny+1), any contents (overwritten; reused from call to call)."""
+    ``small`` (WORK_ROWS, 2ny+1), any contents (overwritten; reused from call to call).
+    ``wsurf``: see :func:`lattice_stress` (the top continuity flux becomes L wsurf)."""
     n, ny = u.shape
     nk = 2 * n + 1
     nj = 2 * ny + 1
@@ -230,7 +236,7 @@ def residual_into(u, v, w, p, s, yl, yr, b_f, by_f, eps, tan_theta, fr2, c1, p1,
     H = small[1]
     SY = small[2]
     lattice_stress(u, v, w, p, s, yl, yr, b_f, by_f, eps, c1, p1, c2, p2, c3, p3, i_char,
-                   delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT)
+                   delta, has_n1, U, V, W, P, S, H, SY, G, D, SIG, INERT, wsurf)
     # primed normal stresses at the centres: sigma + P_h, P_h = (1 - sigma) h
     for k in range(n):
         kk = 2 * k + 1

@@ -74,6 +74,9 @@ class FullProblem:
         self.tan_theta = math.tan(self.theta)
         self.fr2 = self.froude**2
         self._pattern = None
+        #: the surface rate s_t of each column (ny), or None (steady): the transient solver's
+        #: kinematic condition W = s_t + eps s_y V at the surface (docs/numerics.md section 14)
+        self.surface_rate = None
 
     # ---- packing -----------------------------------------------------------------------
     def unpack(self, x: np.ndarray) -> dict:
@@ -118,10 +121,13 @@ class FullProblem:
         if work is None:  # the kernel's work arrays, reused from call to call
             work = self._work = (np.empty((kfull.WORK_PLANES, 2 * n + 1, 2 * ny + 1)),
                                  np.empty((kfull.WORK_ROWS, 2 * ny + 1)))
-        constraint = kfull.residual_into(
-            f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f,
-            self.epsilon, self.tan_theta, self.fr2, *self.laws, self.I_char, self.delta,
-            self.has_n1, control, area, rx, ry, rz, rc, edges, *work)
+        args = (f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"], b_f, by_f,
+                self.epsilon, self.tan_theta, self.fr2, *self.laws, self.I_char, self.delta,
+                self.has_n1, control, area, rx, ry, rz, rc, edges, *work)
+        if self.surface_rate is None:
+            constraint = kfull.residual_into(*args)
+        else:
+            constraint = kfull.residual_into(*args, np.asarray(self.surface_rate, dtype=float))
         if control == 0:
             constraint += 1.0 - self.flux_target
         if self.sources is not None:

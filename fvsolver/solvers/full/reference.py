@@ -111,8 +111,9 @@ def lattice_v(v, n: int, ny: int) -> np.ndarray:
     return big
 
 
-def lattice_w(w, big_v: np.ndarray, geo: dict, eps: float) -> np.ndarray:
-    """W: interior sigma-faces, 0 at the base, kinematic at the surface, then odd K, even J."""
+def lattice_w(w, big_v: np.ndarray, geo: dict, eps: float, wsurf=None) -> np.ndarray:
+    """W: interior sigma-faces, 0 at the base, kinematic at the surface, then odd K, even J;
+    ``wsurf`` (transient): the surface rate s_t of each column, added at the surface."""
     n, ny = geo["n"], geo["ny"]
     big = np.full((2 * n + 1, 2 * ny + 1), np.nan)
     for j in range(ny):
@@ -121,6 +122,8 @@ def lattice_w(w, big_v: np.ndarray, geo: dict, eps: float) -> np.ndarray:
             big[2 * k + 2, jj] = w[k, j]
         big[0, jj] = 0.0
         big[2 * n, jj] = eps * geo["s_prime"][jj] * big_v[2 * n, jj]  # (3.28)
+        if wsurf is not None:
+            big[2 * n, jj] += wsurf[j]
         for kk in range(1, 2 * n, 2):
             big[kk, jj] = 0.5 * (big[kk - 1, jj] + big[kk + 1, jj])
     for jj in range(2, 2 * ny, 2):
@@ -195,7 +198,7 @@ def physical_derivative(f: np.ndarray, kk: int, jj: int, geo: dict,
 
 
 def lattice_stress(u, v, w, p, s, y_left, y_right, *, channel, rheology, eps, i_char,
-                   delta) -> dict:
+                   delta, wsurf=None) -> dict:
     """Everything section 12 places on the fine lattice, as a dict of arrays.
 
     Keys: the geometry of :func:`lattice_geometry`; ``U``, ``V``, ``W``, ``P`` (2n+1, 2ny+1);
@@ -222,7 +225,7 @@ def lattice_stress(u, v, w, p, s, y_left, y_right, *, channel, rheology, eps, i_
 
     big_u = lattice_u(u, n, ny)
     big_v = lattice_v(v, n, ny)
-    big_w = lattice_w(w, big_v, geo, eps)
+    big_w = lattice_w(w, big_v, geo, eps, wsurf)
     big_p = lattice_p(p, n, ny)
 
     d_u = np.full((nk, nj, 2), np.nan)
@@ -285,15 +288,18 @@ def lattice_stress(u, v, w, p, s, y_left, y_right, *, channel, rheology, eps, i_
 
 
 def reference_residual(u, v, w, p, s, y_left, y_right, *, channel, rheology, theta, eps,
-                       froude, i_char, delta, control="flux", area=None) -> dict:
+                       froude, i_char, delta, control="flux", area=None,
+                       wsurf=None) -> dict:
     """The discrete steady residual of section 12, point by point.
 
     Returns ``{"x": (n, ny), "y": (n, ny-1), "z": (n, ny), "c": (n, ny), "constraint": float,
     "edges": array([left, right])}``. ``"c"[0, 0]`` is the continuity residual itself (the
-    solver replaces it by ``"constraint"``); ``"z"[n-1]`` is the top half cell.
+    solver replaces it by ``"constraint"``); ``"z"[n-1]`` is the top half cell. ``wsurf``
+    (transient, docs/numerics.md section 14): the surface rate s_t of each column, so that
+    W = s_t + eps s_y V at the surface and the surface flux of continuity is L s_t.
     """
     st = lattice_stress(u, v, w, p, s, y_left, y_right, channel=channel, rheology=rheology,
-                        eps=eps, i_char=i_char, delta=delta)
+                        eps=eps, i_char=i_char, delta=delta, wsurf=wsurf)
     u = np.asarray(u, dtype=float)
     s = np.asarray(s, dtype=float)
     n, ny = u.shape
@@ -373,8 +379,10 @@ def reference_residual(u, v, w, p, s, y_left, y_right, *, channel, rheology, the
         return 0.0 if contact(jf) else eps * h[jf] * big_v[kk, jf]
 
     def e_s(kf, jj):
-        if kf == 0 or kf == top:
-            return 0.0  # base; surface by the kinematic condition
+        if kf == 0:
+            return 0.0  # base
+        if kf == top:  # surface, by the kinematic condition: L (w - eps s_y v) = L s_t
+            return 0.0 if wsurf is None else length * wsurf[(jj - 1) // 2]
         return length * (big_w[kf, jj] - eps * z_y[kf, jj] * big_v[kf, jj])
 
     r_c = np.zeros((n, ny))
