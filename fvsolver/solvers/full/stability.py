@@ -57,20 +57,24 @@ def _parity(perm: np.ndarray) -> int:
     return -1 if swaps % 2 else 1
 
 
-def stability(prob, x, k: int = 6, sigma: float = 0.0, dense: bool = False) -> np.ndarray:
+def stability(prob, x, k: int = 6, sigma: float = 0.0, dense: bool = False,
+              mass=None) -> np.ndarray:
     """Finite eigenvalues of J v = mu M v (J, M of the whole domain; M the pseudo-time mass
-    matrix) by shift-invert Arnoldi: the k nearest ``sigma``, and the k nearest sigma + R to
-    the right (R the radius of the first set), so that a growing mode beyond the k nearest
-    decaying ones is seen; or all finite ones by dense QZ when ``dense``. Sorted by
-    decreasing real part. Stable: all Re mu < 0."""
+    matrix, or ``mass``, a sparse matrix: the physical one of the transient,
+    :func:`fvsolver.solvers.full.transient_model.physical_mass`) by shift-invert Arnoldi:
+    the k nearest ``sigma``, and the k nearest sigma + R to the right (R the radius of the
+    first set), so that a growing mode beyond the k nearest decaying ones is seen; or all
+    finite ones by dense QZ when ``dense``. Sorted by decreasing real part. Stable: all
+    Re mu < 0."""
     full, xf = whole(prob, x) if isinstance(prob, (FullProblem, HalfProblem)) else (prob, x)
     jac = full.jacobian(xf).tocsc()
-    mass = full.mass()
+    given = mass is not None
+    mass = full.mass() if mass is None else mass
     if dense:
-        mu = sla.eigvals(jac.toarray(), np.diag(mass))
+        mu = sla.eigvals(jac.toarray(), mass.toarray() if given else np.diag(mass))
         mu = mu[np.isfinite(mu)]
     else:
-        m = sp.diags(mass).tocsc()
+        m = sp.csc_matrix(mass) if given else sp.diags(mass).tocsc()
         near = _shift_invert(jac, m, k, sigma)
         # a growing mode can sit further from zero than the k nearest decaying ones: look
         # again to the right, centred at the radius of the first search

@@ -23,9 +23,6 @@ from fvsolver.solvers.full.transient_model import TransientModel, consistent_sta
 MAX_RATIO = 2.0
 #: the smallest step ratio after a rejection, and the safety factor of the step control
 MIN_RATIO, SAFETY = 0.2, 0.9
-#: the two implicit Euler steps that make the initial state consistent (continuity, the
-#: contact-line rows, the pressure) before the clock starts
-INIT_STEP = 1e-6
 #: Newton: at most this many iterations, converged below this weighted increment (in units
 #: of the error tolerance), diverging above this contraction
 NEWTON_MAX, NEWTON_TOL, NEWTON_DIVERGE = 12, 0.05, 0.9
@@ -39,7 +36,7 @@ class TransientSettings:
     (relative, weighted by the unknowns' scales); ``dt0``: the first step; ``fixed_dt``:
     constant steps, no error control (convergence studies); ``tol``: the steady residual at
     which the run ends as steady; ``max_steps``; ``max_wall_time_s``; ``backend``: the sparse
-    direct back-end; ``initialise``: the consistent-start steps."""
+    direct back-end."""
 
     t_end: float = math.inf
     rtol: float = 1e-4
@@ -50,7 +47,6 @@ class TransientSettings:
     max_steps: int = 100000
     max_wall_time_s: float = math.inf
     backend: str = "auto"
-    initialise: bool = True
 
 
 @dataclass
@@ -141,7 +137,7 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
 
     ``on_step(t, x, dt, info)`` hears every accepted step (info: steps, residual, rejected,
     status; returning a reason string stops the run with SolverStopped). ``past``: earlier
-    (t, x) of a resumed run (the BDF2 history; the consistent-start steps are skipped).
+    (t, x) of a resumed run (the BDF2 history; the start is then not made consistent).
     Raises SolverError (steps exhausted, no step converges) or SolverStopped (wall time),
     with the last accepted state as ``solution``.
     """
@@ -222,16 +218,6 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
             newton.refresh(xp, omega, alpha)  # a stale matrix: once more with a fresh one
         return None, xp
 
-    # consistent start: two tiny implicit Euler steps, then the history starts afresh
-    if s.initialise and not past:
-        for _ in range(2):
-            xn, _ = step([t], [x], t + INIT_STEP, False)
-            if xn is None:
-                raise fail("the consistent-start step did not converge")
-            x, t = xn, t + INIT_STEP
-        hist_t, hist_x = [t], [x.copy()]
-        newton.alpha = None  # the next step's alpha is far from 1/INIT_STEP
-        newton.lu = None
     res = float(np.max(np.abs(prob.residual(x))))
     while True:
         if res <= s.tol:
@@ -267,7 +253,9 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
                 continue
         newton.fresh = False
         t += h
-        x = xn
+        # the surface's algebraic rows to round-off (Newton leaves them at its tolerance):
+        # the contact lines on the edge rows and, under area control, the area exactly
+        x = consistent_start(prob, xn) if prob.control == "area" else xn
         steps += 1
         hist_t, hist_x = (hist_t + [t])[-3:], (hist_x + [x.copy()])[-3:]
         res = float(np.max(np.abs(prob.residual(x))))

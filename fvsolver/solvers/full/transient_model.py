@@ -248,3 +248,9 @@ def consistent_start(prob: FullProblem, x: np.ndarray) -> np.ndarray:
     q = prob.flux(xx)
     xx[a:b] *= prob.flux_target / q
     return xx
+
+
+def physical_mass(prob: FullProblem, x: np.ndarray) -> sp.csc_matrix:
+    """The mass matrix of the physical dynamics at a steady state x (x' = 0): at a steady
+    state the linearised transient is M_eff dx' = J dx exactly."""
+    return TransientModel(prob).effective_mass(x, np.zeros(prob.ny))
