@@ -132,7 +132,7 @@ def _dispatch(args) -> int:
         print(format_numbers(case))
         if case.channel.bounded:
             print(case.admissibility().summary())
-        if case.method == "full":  # refuse laws the full problem cannot carry (exit 2)
+        if case.method in ("full", "transient"):  # refuse laws the full problem cannot carry
             case.require_admissible(warn=log.warning)
         return 0
     out = output_dir(case, args.out)
@@ -182,14 +182,18 @@ def _solve(args, case: Case, out) -> int:
     if args.command == "compare":
         run_compare(case, out)
         return 0
-    full = args.command == "run" and case.method == "full"
+    full = args.command == "run" and case.method in ("full", "transient")
     if full:  # before any output: inadmissible laws are refused in seconds (run_full warns)
         case.require_admissible()
     elif case.channel.bounded and not case.admissibility().well_posed:
         log.warning("warning: the asymptotic solution uses only I0, but %s (the full solver "
                     "refuses these laws)", case.admissibility().reason())
     run_asymptotic(case, out)  # `run` always writes the asymptotic solution too
-    if full:
+    if full and case.method == "transient":
+        from fvsolver.front.transient_run import run_transient
+
+        run_transient(case, out, resume=args.resume)
+    elif full:
         run_full(case, out, resume=args.resume)
     elif getattr(args, "resume", False):
         log.info("--resume: nothing to resume with method = 'asymptotic'")

@@ -73,16 +73,23 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         "particle_density_kg_m3": Spec("float", lo=0.0),
         "volume_fraction": Spec("float", lo=0.0, hi=1.0),
         "gravity_m_s2": Spec("float", 9.81, lo=0.0),
+        "t_end": Spec("float", 0.0, lo=0.0, lo_open=False,
+                      doc="method = transient: the final time, in units of H/U (0: until "
+                          "steady)"),
     },
     "grid": {
         "ny": Spec("int", 128, lo=1, lo_open=False, hi=MAX_NY, hi_open=False),
         "nsigma": Spec("int", 32, lo=2, lo_open=False, hi=MAX_NSIGMA, hi_open=False),
     },
     "solver": {
-        "method": Spec("str", "full", choices=("full", "projection", "auto", "asymptotic"),
+        "method": Spec("str", "full", choices=("full", "projection", "auto", "asymptotic",
+                                             "transient"),
                        doc="full: the coupled full solver; projection: the same equations, "
                            "each implicit step by multigrid-preconditioned GMRES (linear = "
-                           "multigrid); auto: full with the benchmarked defaults"),
+                           "multigrid); auto: full with the benchmarked defaults; transient: "
+                           "integrated in physical time (docs/transient.md)"),
+        "transient_start": Spec("str", "asymptotic", choices=("asymptotic", "rest"),
+                                doc="method = transient: the initial state"),
         "tolerance": Spec("float", 1e-8, lo=0.0),
         "max_iterations": Spec("int", 200000, lo=1, lo_open=False),
         "max_wall_time_s": Spec("float", 86400.0, lo=0.0,
@@ -102,6 +109,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     },
     "output": {
         "figures": Spec("bool", True),
+        "transient_every": Spec("int", 10, lo=1, lo_open=False,
+                                doc="method = transient: a record of transient.nc every so "
+                                    "many steps (and at the end)"),
     },
 }
 TOP_LEVEL = {"title": Spec("str", "")}

@@ -45,6 +45,7 @@ class FlowTable:
     particle_density_kg_m3: float | None = None
     volume_fraction: float | None = None
     gravity_m_s2: float | None = None
+    t_end: float = 0.0
 
     @property
     def dimensional(self) -> bool:
@@ -104,6 +105,7 @@ class SolverTable:
     control: str
     area: float | None = None
     linear: str = "auto"
+    transient_start: str = "asymptotic"
 
 
 @dataclass(frozen=True)
@@ -111,6 +113,7 @@ class OutputTable:
     """``[output]``: what is written besides the netCDF files."""
 
     figures: bool
+    transient_every: int = 10
 
 
 #: the settings class of each table, in the order of case.resolved.toml
