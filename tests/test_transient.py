@@ -129,3 +129,27 @@ def test_temporal_self_convergence_is_second_order(scene):
     e = [np.max(np.abs(out[i] - out[i + 1]) / sc) for i in range(3)]
     order = np.log2(np.array(e[:-1]) / np.array(e[1:]))
     assert np.all(order > 1.9) and np.all(order < 2.3), (e, order)
+
+
+def test_fr0_quasi_static_momentum_only_the_surface_evolves(scene):
+    """At Fr = 0 the mass matrix lives on the surface rows only (u, v, w algebraic); the
+    first step is globalised by pseudo-time; the run ends at the Fr = 0 steady state."""
+    c, prob2, x0, _ = scene
+    prob = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, 0.0, c.I_char, NS, NY,
+                       control="area", area=prob2.area)
+    m = TransientModel(prob)
+    mass = physical_mass(prob, x0).tocsr()
+    rows = np.unique(mass.nonzero()[0])
+    assert m.momentum_mass(x0).nnz == 0
+    assert not m.differential()[prob.offsets["u"][0]:prob.offsets["w"][1]].any()
+    # only rows the surface rate reaches: the top continuity rows carry L / dsigma
+    top = prob.row_slices()["c"].start + (NS - 1) * NY + np.arange(NY)
+    assert set(top) <= set(rows)
+    steady = solve_full(c.channel, c.rheology, c.theta, c.epsilon, 0.0, ny=NY, nsigma=NS,
+                        I_char=c.I_char, control="area", area=prob.area, symmetry=False,
+                        tol=1e-11)
+    r = integrate(prob, x0, TransientSettings())
+    assert r.status == "steady"
+    f, g = prob.unpack(r.x), prob.unpack(steady.x)
+    assert abs((f["yr"] - f["yl"]) / (g["yr"] - g["yl"]) - 1) < 1e-6
+    assert np.max(np.abs(f["u"] - g["u"])) < 1e-6 * np.max(np.abs(g["u"]))

@@ -16,8 +16,13 @@ import numpy as np
 from fvsolver.errors import SolverError
 from fvsolver.solvers import direct
 from fvsolver.solvers.full.problem import FullProblem
-from fvsolver.solvers.full.stepping import SolverStopped, admissible, worst_residual
-from fvsolver.solvers.full.transient_model import TransientModel, consistent_start
+from fvsolver.solvers.full.stepping import (
+    SolverStopped,
+    admissible,
+    pseudo_time,
+    worst_residual,
+)
+from fvsolver.solvers.full.transient_model import StepProblem, TransientModel, consistent_start
 
 #: the largest step ratio h_new / h_old (variable-step BDF2 is zero-stable below 1 + sqrt(2))
 MAX_RATIO = 2.0
@@ -218,6 +223,17 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
             newton.refresh(xp, omega, alpha)  # a stale matrix: once more with a fresh one
         return None, xp
 
+    def first_step(xs, hh):
+        """The first (implicit Euler) step by pseudo-time continuation, or None."""
+        sp_ = StepProblem(model, 1.0 / hh, -xs / hh)
+        try:
+            sol = pseudo_time(sp_, xs, tol=1e-3 * s.tol, max_iter=400, krylov=False,
+                              stage="first time step")
+        except SolverError:
+            return None
+        newton.lu = None  # the next step refreshes
+        return sol.x
+
     res = float(np.max(np.abs(prob.residual(x))))
     while True:
         if res <= s.tol:
@@ -233,6 +249,8 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
         h = min(h, s.dt_max, s.t_end - t)
         polish = res <= 1e3 * s.tol
         xn, xp = step(hist_t, hist_x, t + h, polish)
+        if xn is None and steps == 0 and len(hist_t) == 1:
+            xn, xp = first_step(hist_x[-1], t + h - hist_t[-1]), hist_x[-1]
         if xn is None:
             if s.fixed_dt:
                 raise fail(f"Newton did not converge at the fixed step {h:g}")

@@ -254,3 +254,35 @@ def physical_mass(prob: FullProblem, x: np.ndarray) -> sp.csc_matrix:
     """The mass matrix of the physical dynamics at a steady state x (x' = 0): at a steady
     state the linearised transient is M_eff dx' = J dx exactly."""
     return TransientModel(prob).effective_mass(x, np.zeros(prob.ny))
+
+
+class StepProblem:
+    """One implicit step G(x, alpha x + beta) = 0 as a steady problem for the pseudo-time
+    solver (:func:`fvsolver.solvers.full.pseudo_time`): residual -G, Jacobian
+    J - alpha M_eff, the pseudo-time mass of the full problem. It globalises the first step
+    from a start whose algebraic unknowns are far from consistent (Fr = 0: u, v, w are all
+    algebraic, and plain Newton from the asymptotic state diverges as it does for the steady
+    problem)."""
+
+    def __init__(self, model: TransientModel, alpha: float, beta: np.ndarray):
+        self.model, self.alpha, self.beta = model, alpha, beta
+        p = model.prob
+        self.full, self.size, self.channel = p, p.size, p.channel
+        self.unpack, self.centres, self.expand = p.unpack, p.centres, p.expand
+
+    def residual(self, x):
+        return -self.model.residual(x, self.alpha * x + self.beta)
+
+    def omega(self, x):
+        return self.model.omega_map(x) @ (self.alpha * x + self.beta)
+
+    def jacobian(self, x, r0=None):
+        om = self.omega(x)
+        return (self.model.jacobian(x, om) - self.alpha * self.model.effective_mass(x, om)).tocsc()
+
+    def mass(self):
+        return self.full.mass()
+
+    def residual_norms(self, x):
+        r = np.abs(self.residual(x))
+        return {k: float(np.max(r[s])) for k, s in self.full.row_slices().items()}

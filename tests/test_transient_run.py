@@ -1,0 +1,41 @@
+"""`run` with method = "transient": exit 0, transient.nc with a time axis, solution.nc when
+steady, --resume continuing the time axis."""
+
+import netCDF4
+import numpy as np
+import pytest
+
+from fvsolver.front.cli import main
+
+SETS = ["--set", "solver.method=transient", "--set", "flow.froude=2", "--set", "grid.ny=16",
+        "--set", "grid.nsigma=4", "--set", "output.figures=false", "--quiet"]
+
+
+def test_transient_run_to_t_end_then_resume_to_steady(tmp_path):
+    out = tmp_path / "out"
+    rc = main(["run", "cases/parabola-29deg", *SETS, "--set", "flow.t_end=5", "--out",
+               str(out)])
+    assert rc == 0
+    assert not (out / "solution.nc").exists()  # not steady at t = 5
+    with netCDF4.Dataset(out / "transient.nc") as ds:
+        assert ds.Conventions == "CF-1.11"
+        assert ds.dimensions["time"].isunlimited()
+        t1 = np.array(ds["time"][:])
+        assert ds["time"].standard_name == "time" and ds["time"].axis == "T"
+        assert ds["u"].dimensions == ("time", "sigma", "xi")
+    assert t1[0] == 0.0 and t1[-1] == pytest.approx(5.0, rel=1e-12)
+    assert np.all(np.diff(t1) > 0)
+    rc = main(["run", "cases/parabola-29deg", *SETS, "--out", str(out), "--resume"])
+    assert rc == 0
+    with netCDF4.Dataset(out / "transient.nc") as ds:
+        t2 = np.array(ds["time"][:])
+        res = np.array(ds["residual"][:])
+    assert np.array_equal(t2[: t1.size], t1) and t2[-1] > 5.0
+    assert res[-1] <= 1e-8
+    with netCDF4.Dataset(out / "solution.nc") as ds:
+        assert ds.solver.startswith("transient")
+
+
+def test_transient_resume_without_a_file_is_exit_2(tmp_path):
+    assert main(["run", "cases/parabola-29deg", *SETS, "--out", str(tmp_path),
+                 "--resume"]) == 2
