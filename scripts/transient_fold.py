@@ -22,21 +22,25 @@ from fvsolver.solvers.full.starts import initial_state
 from fvsolver.solvers.full.transient import TransientSettings, integrate
 
 
-def run(case_dir, fr, ny, n, t_end, wall, out: Path):
+def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None):
+    start_file = start
     c = load_case(case_dir, {"flow.froude": fr, "grid.ny": ny, "grid.nsigma": n})
     start = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, fr, c.I_char, n, ny)
     asym = solve_asymptotic(c.channel, c.rheology, c.theta, c.epsilon, c.I_char)
     x0 = initial_state(start, asym)
     prob = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, fr, c.I_char, n, ny,
                        control="area", area=start.area_of(x0))
-    series = [(0.0, diagnostics(prob, x0))]
-    umax = []
+    if start_file is not None:  # a steady state of a lower Fr (same grid and area)
+        x0 = np.load(start_file)["x"]
+    series = [(0.0, extra(prob, x0, diagnostics(prob, x0)))]
 
     def on_step(t, x, dt, info):
-        d = diagnostics(prob, x)
+        d = extra(prob, x, diagnostics(prob, x))
         d["dt"] = dt
-        d["u_max"] = float(np.max(prob.unpack(x)["u"]))
         series.append((t, d))
+        last[0] = x.copy()
+
+    last = [x0]
 
     t0 = time.perf_counter()
     status, why = "?", ""
@@ -49,14 +53,27 @@ def run(case_dir, fr, ny, n, t_end, wall, out: Path):
     wall_s = time.perf_counter() - t0
     tag = f"fr{fr:g}-{ny}x{n}"
     keys = list(series[-1][1])
-    np.savez(out / f"{tag}.npz", t=[s[0] for s in series],
+    if start_file is not None:
+        tag += "-from-steady"
+    np.savez(out / f"{tag}.npz", t=[s[0] for s in series], x=last[0],
              **{k: [s[1].get(k, np.nan) for s in series] for k in keys})
     figure(out / f"{tag}.png", series, f"reference scene, Fr = {fr:g}, {ny} x {n} (ny x nsigma)")
     info = {"froude": fr, "grid": [ny, n], "status": status, "why": why, "steps": len(series) - 1,
             "t": series[-1][0], "wall_s": wall_s, "final": series[-1][1]}
     print(json.dumps(info), flush=True)
-    del umax
     return info
+
+
+def extra(prob, x, d):
+    """Where the flow is fastest: max u, its column, u and h in the edge columns."""
+    f = prob.unpack(x)
+    u = f["u"]
+    h = f["s"] - np.asarray(prob.channel.b(prob.centres(f["yl"], f["yr"])), dtype=float)
+    d.update(u_max=float(u.max()), j_umax=int(np.unravel_index(np.argmax(u), u.shape)[1]),
+             u_edge=float(max(u[:, 0].max(), u[:, -1].max())),
+             u_centre=float(u[:, u.shape[1] // 2].max()),
+             h_edge=float(min(h[0], h[-1])), flux=prob.flux(x))
+    return d
 
 
 def main():
@@ -67,6 +84,8 @@ def main():
     ap.add_argument("--grids", nargs="+", default=["32x8", "64x16"])
     ap.add_argument("--t-end", type=float, default=2000.0)
     ap.add_argument("--wall", type=float, default=300.0)
+    ap.add_argument("--start", default=None, help="NPZ{grid} of a steady state to start from "
+                    "('{grid}' is replaced by e.g. 32x8)")
     a = ap.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -74,8 +93,10 @@ def main():
     for g in a.grids:
         ny, n = (int(v) for v in g.split("x"))
         for fr in a.froude:
-            rows.append(run(a.case, fr, ny, n, a.t_end, a.wall, out))
-    (out / "summary.json").write_text(json.dumps(rows, indent=1))
+            start = Path(a.start.replace("{grid}", g)) if a.start else None
+            rows.append(run(a.case, fr, ny, n, a.t_end, a.wall, out, start))
+    name = "summary-from-steady.json" if a.start else "summary.json"
+    (out / name).write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":
