@@ -1,7 +1,8 @@
 """Past the fold: the reference scene integrated in physical time at Fr beyond the fold of
 the steady branch (docs/transient.md). Writes one .npz of diagnostics per run and a figure.
 
-    python scripts/transient_fold.py OUTDIR --froude 4 6 10 --grids 32x8 64x16 --t-end 2000
+    python scripts/transient_fold.py OUTDIR --froude 4 6 10 --grids 32x8 64x16 --t-end 1e5
+    python scripts/transient_fold.py OUTDIR --froude 4 6 10 --grids 32x8 64x16 --chain
 """
 
 from __future__ import annotations
@@ -84,6 +85,8 @@ def main():
     ap.add_argument("--grids", nargs="+", default=["32x8", "64x16"])
     ap.add_argument("--t-end", type=float, default=2000.0)
     ap.add_argument("--wall", type=float, default=300.0)
+    ap.add_argument("--chain", action="store_true", help="start every Froude number after "
+                    "the first from the first one's final state (its steady state)")
     ap.add_argument("--start", default=None, help="NPZ{grid} of a steady state to start from "
                     "('{grid}' is replaced by e.g. 32x8)")
     a = ap.parse_args()
@@ -94,8 +97,10 @@ def main():
         ny, n = (int(v) for v in g.split("x"))
         for fr in a.froude:
             start = Path(a.start.replace("{grid}", g)) if a.start else None
+            if a.chain and fr != a.froude[0]:  # from the first Froude number's final state
+                start = out / f"fr{a.froude[0]:g}-{ny}x{n}.npz"
             rows.append(run(a.case, fr, ny, n, a.t_end, a.wall, out, start))
-    name = "summary-from-steady.json" if a.start else "summary.json"
+    name = "summary-from-steady.json" if (a.start or a.chain) else "summary.json"
     (out / name).write_text(json.dumps(rows, indent=1))
 
 

@@ -153,3 +153,20 @@ def test_fr0_quasi_static_momentum_only_the_surface_evolves(scene):
     f, g = prob.unpack(r.x), prob.unpack(steady.x)
     assert abs((f["yr"] - f["yl"]) / (g["yr"] - g["yl"]) - 1) < 1e-6
     assert np.max(np.abs(f["u"] - g["u"])) < 1e-6 * np.max(np.abs(g["u"]))
+
+
+@pytest.mark.slow
+def test_fr2_at_64x16_ends_at_the_steady_solvers_state():
+    c = load_case("cases/parabola-29deg", {"grid.ny": 64, "grid.nsigma": 16, "flow.froude": FR})
+    flux = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, FR, c.I_char, 16, 64)
+    x0 = initial_state(flux, solve_asymptotic(c.channel, c.rheology, c.theta, c.epsilon,
+                                              c.I_char))
+    prob = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, FR, c.I_char, 16, 64,
+                       control="area", area=flux.area_of(x0))
+    steady = solve_full(c.channel, c.rheology, c.theta, c.epsilon, FR, ny=64, nsigma=16,
+                        I_char=c.I_char, control="area", area=prob.area, tol=1e-10)
+    r = integrate(prob, x0, TransientSettings())
+    assert r.status == "steady"
+    f, g = prob.unpack(r.x), steady.state
+    assert abs((f["yr"] - f["yl"]) / (g["yr"] - g["yl"]) - 1) < 1e-6
+    assert np.max(np.abs(f["u"] - g["u"])) < 1e-6 * np.max(np.abs(g["u"]))
