@@ -77,9 +77,38 @@ def extra(prob, x, d):
     return d
 
 
+def late_figure(out: Path, tags: list[str], path: Path) -> Path:
+    """Contact lines, edge and centre velocity and max |v| against linear time, one column
+    per run (the .npz files of earlier runs)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(3, len(tags), figsize=(4 * len(tags), 7), squeeze=False)
+    for i, tag in enumerate(tags):
+        d = np.load(out / f"{tag}.npz")
+        t = d["t"]
+        ax[0, i].plot(t, d["y_left"] - d["y_left"][0], label="y_l - y_l(0)")
+        ax[0, i].plot(t, d["y_right"] - d["y_right"][0], label="y_r - y_r(0)")
+        ax[0, i].set_title(tag, fontsize=9)
+        ax[1, i].semilogy(t, d["u_edge"], label="max u, edge columns")
+        ax[1, i].semilogy(t, d["u_centre"], label="max u, centre column")
+        ax[2, i].semilogy(t, d["max_abs_v"], label="max |v|")
+        ax[2, i].set_xlabel("t (units of H/U)")
+        for a in ax[:, i]:
+            a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("out")
+    ap.add_argument("--late-figure", nargs="+", default=None,
+                    help="only draw the linear-time figure of these run tags")
     ap.add_argument("--case", default="cases/parabola-29deg")
     ap.add_argument("--froude", type=float, nargs="+", default=[4.0, 6.0, 10.0])
     ap.add_argument("--grids", nargs="+", default=["32x8", "64x16"])
@@ -92,6 +121,9 @@ def main():
     a = ap.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.late_figure:
+        print(late_figure(out, a.late_figure, out / "late.png"))
+        return
     rows = []
     for g in a.grids:
         ny, n = (int(v) for v in g.split("x"))

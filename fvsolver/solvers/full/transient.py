@@ -31,6 +31,9 @@ MIN_RATIO, SAFETY = 0.2, 0.9
 #: Newton: at most this many iterations, converged below this weighted increment (in units
 #: of the error tolerance), diverging above this contraction
 NEWTON_MAX, NEWTON_TOL, NEWTON_DIVERGE = 12, 0.05, 0.9
+#: a step whose error estimate is below this (in units of the tolerance) is slow: the next
+#: one is solved to the steady tolerance
+POLISH_ERR = 0.05
 #: refactor when alpha moved by more than this fraction since the factorisation
 ALPHA_DRIFT = 0.3
 
@@ -247,7 +250,11 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
         if time.perf_counter() - t_wall > s.max_wall_time_s:
             raise fail(f"stopped: wall-time limit {s.max_wall_time_s:g} s", SolverStopped)
         h = min(h, s.dt_max, s.t_end - t)
-        polish = res <= 1e3 * s.tol
+        # solve the step to the steady tolerance near a steady state, and whenever the
+        # dynamics is slow against the error tolerance (the state no longer moves, but the
+        # Newton tolerance would leave the algebraic rows at their floor)
+        polish = res <= 1e3 * s.tol or (not s.fixed_dt and len(history) >= 3
+                                        and history[-1][3] < POLISH_ERR)
         xn, xp = step(hist_t, hist_x, t + h, polish)
         if xn is None and steps == 0 and len(hist_t) == 1:
             xn, xp = first_step(hist_x[-1], t + h - hist_t[-1]), hist_x[-1]
