@@ -169,6 +169,10 @@ def rest_state(prob, x):
 def run_transient(case: Case, out: Path, resume: bool = False):
     """Integrate from the asymptotic state (``[solver] transient_start``: or from rest, or
     from transient.nc with --resume) until steady, ``[flow] t_end`` or the wall-time limit."""
+    if not case.channel.bounded:
+        raise InputError("method = 'transient' needs a bounded channel (contact lines); the "
+                         "flat bed's steady state is one column (method = 'full')",
+                         key="solver.method")
     case.require_admissible(warn=log.warning)
     from fvsolver.asymptotic.solution import solve_asymptotic
     from fvsolver.solvers.full import FullProblem, FullSolution

@@ -332,10 +332,11 @@ def _check_resources(settings: CaseSettings, symmetric: bool) -> None:
 
     ny, nsigma = settings.grid.ny, settings.grid.nsigma
     solver = settings.solver
-    full = solver.method in FULL_METHODS and settings.channel.shape != "flat"
+    transient = solver.method == "transient"  # the whole domain, a direct solver
+    full = (solver.method in FULL_METHODS or transient) and settings.channel.shape != "flat"
     linear = "multigrid" if solver.method == "projection" else solver.linear
     # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
-    half = ny % 2 == 0 and linear != "multigrid" and symmetric
+    half = ny % 2 == 0 and linear != "multigrid" and symmetric and not transient
     pardiso = False
     if full and linear in ("auto", "pardiso"):
         from fvsolver.solvers.direct import AUTO_PARDISO_MIN_SIZE, available_backends
