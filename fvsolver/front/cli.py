@@ -150,7 +150,7 @@ def _dispatch(args) -> int:
         print(format_numbers(case))
         if case.channel.bounded:
             print(case.admissibility().summary())
-        preflight(case, warn=log.warning)  # every refusal `run` makes before solving (exit 2)
+        preflight(case, case.method in ("full", "transient"), warn=log.warning)
         return 0
     out = output_dir(case, args.out)
     previous = _catch_signals()
@@ -202,13 +202,17 @@ def _solve(args, case: Case, out) -> int:
     if args.command == "compare":
         run_compare(case, out)
         return 0
-    full = args.command == "run" and case.method == "full"
+    full = args.command == "run" and case.method in ("full", "transient")
     preflight(case, full)  # what `check` refuses, before any output (run_full warns)
     if not full and case.channel.bounded and not case.admissibility().well_posed:
         log.warning("warning: the asymptotic solution uses only I0, but %s (the full solver "
                     "refuses these laws)", case.admissibility().reason())
     run_asymptotic(case, out)  # `run` always writes the asymptotic solution too
-    if full:
+    if full and case.method == "transient":
+        from fvsolver.front.transient_run import run_transient
+
+        run_transient(case, out, resume=args.resume)
+    elif full:
         run_full(case, out, resume=args.resume)
     elif getattr(args, "resume", False):
         log.info("--resume: nothing to resume with method = 'asymptotic'")
