@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from fvsolver.asymptotic.solution import solve_asymptotic
+from fvsolver.kernels.assemble import coloured_layout
 from fvsolver.model.channel import Parabola, Polynomial
 from fvsolver.model.rheology import make_rheology
 from fvsolver.solvers.full import FullProblem, HalfProblem, initial_state
@@ -64,3 +65,34 @@ def test_default_jacobian_is_the_numba_assembly_and_the_half_problem_follows(rng
     full = prob.jacobian(half.expand(xh), assembly="numpy")
     ref = (full.tocsr()[half.rows] @ half.E).toarray()
     np.testing.assert_array_equal(jh, ref)
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_counting_layout_is_the_argsort_layout(name, rng):
+    prob, _ = _problem(name, rng, n=6, ny=10)
+    crow = prob.row_slices()["c"].start
+    ref = coloured_layout(prob.pattern(), prob.size, crow, sort="argsort")
+    got = coloured_layout(prob.pattern(), prob.size, crow, sort="counting")
+    for a, b in zip(ref, got, strict=True):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+
+
+def test_counting_layout_sorts_unordered_groups_and_finds_duplicates(rng):
+    """Groups whose rows are not increasing and whose columns span several groups (not the
+    colouring's structure) take the insertion-sort branch: still the argsort's order."""
+    size, crow = 40, 7
+    flat = rng.choice(size * size, size=600, replace=False)
+    r, c = flat % size, flat // size
+    cut = np.sort(rng.choice(np.arange(1, 600), size=5, replace=False))
+    groups = [(None, rr, cc) for rr, cc in zip(np.split(r, cut), np.split(c, cut), strict=True)]
+    groups.insert(2, (None, np.zeros(0, dtype=int), np.zeros(0, dtype=int)))  # skipped
+    ref = coloured_layout(groups, size, crow, sort="argsort")
+    got = coloured_layout(groups, size, crow, sort="counting")
+    assert np.any(np.diff(r[c == c[0]]) < 0)  # the branch is exercised
+    for a, b in zip(ref, got, strict=True):
+        np.testing.assert_array_equal(a, b)
+    dup = groups + [(None, r[:1], c[:1])] if r[0] != crow else groups + [(None, r[1:2], c[1:2])]
+    for sort in ("argsort", "counting"):
+        with pytest.raises(ValueError, match="same Jacobian entry"):
+            coloured_layout(dup, size, crow, sort=sort)

@@ -353,24 +353,17 @@ class FullProblem:
         return float((f["yr"] - f["yl"]) * np.sum(h) / self.ny)
 
 
-#: the CSC layout of the coloured entries by grid size (nsigma, ny), the last 8 grids
-_CSC_LAYOUTS: dict = {}
-
-
 def _jacobian_numba(prob: FullProblem, x: np.ndarray, r0: np.ndarray) -> sp.csc_matrix:
     """FullProblem.jacobian, the sparse matrix written by one numba pass (the same
-    differences as the NumPy assembly, the same matrix)."""
+    differences as the NumPy assembly, the same matrix). The colouring and the layout are
+    built for each Jacobian and dropped after it (at 512 x 128 they would keep 670 MB; the
+    counting sort makes the layout O(entries))."""
+    cached = prob._pattern is not None
     groups = prob.pattern()
     crow = prob.row_slices()["c"].start
     if prob.offsets["yl"][0] != prob.size - 2 or prob.offsets["yr"][0] != prob.size - 1:
         raise AssertionError("y_l, y_r must be the last two unknowns")
-    key = (prob.nsigma, prob.ny)  # the colouring depends on the grid size only
-    layout = _CSC_LAYOUTS.get(key)
-    if layout is None:
-        if len(_CSC_LAYOUTS) >= 8:
-            _CSC_LAYOUTS.pop(next(iter(_CSC_LAYOUTS)))
-        layout = _CSC_LAYOUTS[key] = coloured_layout(groups, prob.size, crow)
-    offsets, colptr, src, rows = layout
+    offsets, colptr, src, rows = coloured_layout(groups, prob.size, crow)
     scale = prob.scales(x)
     buf = np.empty(int(offsets[-1]))
     g = 0
@@ -381,6 +374,8 @@ def _jacobian_numba(prob: FullProblem, x: np.ndarray, r0: np.ndarray) -> sp.csc_
         xp[members] += 1e-7 * scale[members]
         buf[offsets[g]:offsets[g + 1]] = (prob.residual(xp) - r0)[grows]
         g += 1
+    if not cached:
+        prob._pattern = groups = None
     dense = []
     for name in ("yl", "yr"):
         col = prob.offsets[name][0]
