@@ -102,3 +102,58 @@ def test_auto_takes_superlu_for_small_matrices_without_loading_pardiso(monkeypat
     a = sp.identity(linear.AUTO_PARDISO_MIN_SIZE - 1, format="csc")
     assert linear.factorize(a).backend == "superlu"
     assert linear.resolve("auto", linear.AUTO_PARDISO_MIN_SIZE - 1) == "superlu"
+
+
+NEEDS_PARDISO = pytest.mark.skipif("pardiso" not in linear.available_backends(),
+                                   reason="needs pypardiso")
+
+
+@NEEDS_PARDISO
+def test_pardiso_keeps_its_analysis_for_a_pattern_it_holds(step_matrices):
+    """A second matrix of the same pattern (another dtau) and one with fewer entries (two
+    entries made exact zeros) are factorised with the first analysis; one with an entry
+    outside it is analysed on the union, which the first pattern then fits. Every checked
+    solve equals SuperLU's."""
+    a1, b = step_matrices[0]
+    a2, _ = step_matrices[1]
+    fewer = a2.tolil()
+    fewer[3, 3] = 0.0
+    fewer[5, 4] = 0.0
+    fewer = fewer.tocsc()
+    fewer.eliminate_zeros()
+    more = a1.tolil()
+    more[0, a1.shape[0] - 3] = 1e-3  # outside the pattern
+    more = more.tocsc()
+    f = None
+    for a, reused in ((a1, False), (a2, True), (fewer, True), (more, False), (a1, True)):
+        f = linear.factorize(a, "pardiso", reuse=f)
+        assert f._impl.reused is reused
+        x = f.solve(b)
+        ref = linear.factorize(a, "superlu").solve(b)
+        np.testing.assert_allclose(x, ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+        # the preconditioner's solve: no check, no refinement, still a close solve
+        xu = f.solve(b, check=False)
+        assert np.max(np.abs(a @ xu - b)) <= 1e-4 * np.max(np.abs(b))
+
+
+@NEEDS_PARDISO
+def test_a_failed_check_after_a_kept_analysis_analyses_afresh_then_falls_back(
+        monkeypatch, step_matrices):
+    (a1, b), (a2, _) = step_matrices[0], step_matrices[1]
+    calls = []
+    impl = linear._Pardiso
+
+    def watch(self, *args, **kw):
+        calls.append(self.reused)
+        return original(self, *args, **kw)
+
+    original = impl._checked
+    monkeypatch.setattr(impl, "_checked", watch)
+    f = linear.factorize(a2, "pardiso", reuse=linear.factorize(a1, "pardiso"))
+    assert f._impl.reused
+    monkeypatch.setattr(linear, "PARDISO_CHECK_RTOL", -1.0)  # every check fails
+    x = f.solve(b)
+    # kept analysis, fresh analysis, more refinement; then SuperLU
+    assert calls == [True, False, False]
+    assert isinstance(f._impl.fallback, linear._SuperLU)
+    np.testing.assert_allclose(a2 @ x, b, rtol=0, atol=1e-10 * np.max(np.abs(b)))

@@ -26,9 +26,9 @@ def test_out_of_range_settings_are_refused(bad):
         SolverSettings(**bad)
 
 
-def test_projection_runs_the_full_solver_with_the_multigrid_linear_solver(tmp_path):
-    """[solver] method = "projection" is the full solver whose implicit steps are solved by
-    multigrid-preconditioned GMRES; it reaches the coupled (LU) solution."""
+def test_multigrid_linear_back_end_reaches_the_lu_solution(tmp_path):
+    """[solver] linear = "multigrid" (method = "full"): the implicit steps solved by GMRES
+    preconditioned by the column-block multigrid; it reaches the coupled (LU) solution."""
     from pathlib import Path
 
     import numpy as np
@@ -38,7 +38,7 @@ def test_projection_runs_the_full_solver_with_the_multigrid_linear_solver(tmp_pa
 
     root = Path(__file__).resolve().parents[1] / "cases" / "parabola-29deg"
     sets = ["grid.ny=16", "grid.nsigma=4", "solver.tolerance=1e-11"]
-    proj = load_case(root, sets + ["solver.method=projection"])
+    proj = load_case(root, sets + ["solver.linear=multigrid"])
     lu = load_case(root, sets + ["solver.linear=superlu"])
     assert proj.method == "full" and proj.solver_settings().linear == "multigrid"
     args = (proj.channel, proj.rheology, proj.theta, proj.epsilon, proj.froude)
@@ -51,3 +51,16 @@ def test_projection_runs_the_full_solver_with_the_multigrid_linear_solver(tmp_pa
 def test_an_unknown_linear_solver_is_refused():
     with pytest.raises(InputError, match="linear solver 'umfpack'.*allowed"):
         SolverSettings(linear="umfpack")
+
+
+def test_method_projection_is_refused_until_the_pressure_correction_scheme_exists():
+    """The name is kept for the design's pressure-correction scheme: no other solver runs
+    under it; the message names the Newton-Krylov multigrid back-end instead."""
+    from pathlib import Path
+
+    from fvsolver.io.case import load_case
+
+    root = Path(__file__).resolve().parents[1] / "cases" / "parabola-29deg"
+    with pytest.raises(InputError, match="linear = 'multigrid'") as err:
+        load_case(root, ["solver.method=projection"])
+    assert err.value.key == "solver.method"

@@ -39,7 +39,7 @@ DICT_CASE = "<dict>"
 
 
 #: the [solver] methods that run the full solver
-FULL_METHODS = ("full", "projection", "auto")
+FULL_METHODS = ("full", "auto")
 
 
 @dataclass
@@ -103,10 +103,9 @@ class Case:
         from fvsolver.solvers.full.settings import SolverSettings
 
         s = self.settings.solver
-        linear = "multigrid" if s.method == "projection" else s.linear
         return SolverSettings(tol=s.tolerance, max_iter=s.max_iterations,
                               delta=s.regularisation, control=s.control, area=s.area,
-                              linear=linear)
+                              linear=s.linear)
 
     def admissibility(self):
         """The laws' admissibility for the full problem (:mod:`fvsolver.model.wellposed`),
@@ -271,6 +270,11 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
     if solver["control"] == "flux" and "area" in solver:
         raise InputError(f"area = {solver['area']!r} is only used with control = 'area'",
                          key="solver.area")
+    if solver["method"] == "projection":
+        raise InputError("'projection' (a pressure-correction pseudo-time scheme) is not built "
+                         "yet (docs/projection.md); allowed: 'full', 'auto', 'asymptotic'. The "
+                         "Newton-Krylov solver with the column-block multigrid preconditioner "
+                         "is method = 'full' with linear = 'multigrid'", key="solver.method")
     if channel_table["shape"] != "flat" and resolved["grid"]["ny"] < 4:
         raise InputError(f"{resolved['grid']['ny']} is not allowed; allowed: ny >= 4 "
                          "(ny = 1 only for the flat bed)", key="grid.ny")
@@ -333,7 +337,7 @@ def _check_resources(settings: CaseSettings, symmetric: bool) -> None:
     ny, nsigma = settings.grid.ny, settings.grid.nsigma
     solver = settings.solver
     full = solver.method in FULL_METHODS and settings.channel.shape != "flat"
-    linear = "multigrid" if solver.method == "projection" else solver.linear
+    linear = solver.linear
     # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
     half = ny % 2 == 0 and linear != "multigrid" and symmetric
     pardiso = False

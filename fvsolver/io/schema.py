@@ -80,9 +80,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     },
     "solver": {
         "method": Spec("str", "full", choices=("full", "projection", "auto", "asymptotic"),
-                       doc="full: the coupled full solver; projection: the same equations, "
-                           "each implicit step by multigrid-preconditioned GMRES (linear = "
-                           "multigrid); auto: full with the benchmarked defaults"),
+                       doc="full: the coupled full solver; projection: refused until the "
+                           "pressure-correction scheme is built (docs/projection.md); auto: "
+                           "full with the benchmarked defaults"),
         "tolerance": Spec("float", 1e-8, lo=0.0),
         "max_iterations": Spec("int", 200000, lo=1, lo_open=False),
         "max_wall_time_s": Spec("float", 86400.0, lo=0.0,
@@ -97,8 +97,8 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         "area": Spec("float", lo=0.0),
         "linear": Spec("str", "auto", choices=("auto", "superlu", "pardiso", "multigrid"),
                        doc="the implicit steps' linear solver: sparse LU (auto: PARDISO if "
-                           "pypardiso is installed, else SuperLU) or multigrid-preconditioned "
-                           "GMRES"),
+                           "pypardiso is installed, else SuperLU) or multigrid: Newton-Krylov, "
+                           "GMRES preconditioned by the column-block multigrid"),
     },
     "output": {
         "figures": Spec("bool", True),

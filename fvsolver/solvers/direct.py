@@ -4,12 +4,17 @@ Back-ends:
 
 - ``"superlu"``: scipy's SuperLU with the COLAMD column ordering (``spla.splu``), always
   available; the fallback.
-- ``"pardiso"``: Intel MKL PARDISO through the optional package ``pypardiso`` (the extra
-  ``fvsolver[fast]``; it pulls MKL, about 1 GB installed): nested-dissection ordering,
-  weighted matching and scaling, pivot perturbation 1e-8 and up to two steps of iterative
-  refinement (:data:`PARDISO_IPARM`); each solve is checked (one product with A): above the
-  relative residual :data:`PARDISO_CHECK_RTOL` it is redone with more refinement steps,
-  then, if still above, by SuperLU.
+- ``"pardiso"``: Intel MKL PARDISO (the optional package ``pypardiso`` finds MKL, the extra
+  ``fvsolver[fast]``; it pulls MKL, about 1 GB installed), called directly
+  (:mod:`fvsolver.solvers.mkl_pardiso`): nested-dissection ordering, weighted matching and
+  scaling, pivot perturbation 1e-8 and up to two steps of iterative refinement
+  (:data:`PARDISO_IPARM`). ``factorize(A, reuse=previous)`` keeps the previous analysis
+  when the analysed pattern holds the new one. Each solve is checked (one product with A):
+  above the relative residual :data:`PARDISO_CHECK_RTOL` it is redone after a fresh
+  analysis (if the analysis was kept), then with more refinement steps, then, if still
+  above, by SuperLU. A
+  preconditioner's solves (``solve(b, check=False)``: GMRES checks its own residual) skip
+  the check and the refinement.
 
 ``"auto"`` takes SuperLU for matrices of fewer than :data:`AUTO_PARDISO_MIN_SIZE` rows (there it is
 faster, and loading MKL costs 0.2 s a process) and otherwise the first available of
@@ -115,6 +120,8 @@ PARDISO_IPARM = {0: 1, 1: 2, 7: 2, 9: 8, 10: 1, 12: 1}
 #: so is every later solve with that factorisation
 PARDISO_CHECK_RTOL = 1e-9
 PARDISO_MORE_REFINEMENT = 20
+#: refinement steps of an unchecked (preconditioner) PARDISO solve
+PRECONDITIONER_REFINEMENT = 0
 
 _MKL_RT = []  # the path of mkl_rt found by the first solver (the look-up runs ldconfig)
 
@@ -160,38 +167,68 @@ class _Nan:
 
 
 class _Pardiso:
-    def __init__(self, a: sp.csc_matrix):
-        mod = _import_pypardiso()
-        self._solver = _pardiso_solver(mod)
-        for k, v in PARDISO_IPARM.items():
-            self._solver.iparm[k] = v
-        # CSR of A itself (PARDISO reads a CSC matrix as the CSR of A^T and solves the
-        # transposed system; with CSR there is no such switch to keep track of)
+    """PARDISO through :class:`fvsolver.solvers.mkl_pardiso.Handle`. ``reuse``: a
+    factorisation whose handle this one takes over (the other is no longer usable); when its
+    analysed pattern holds this matrix's, the analysis is kept (only the numerical
+    factorisation runs), else the union of the two patterns is analysed."""
+
+    def __init__(self, a: sp.csc_matrix, reuse=None):
+        from fvsolver.solvers.mkl_pardiso import Handle, PardisoError
+
+        self._error = PardisoError
+        # CSR of A itself, sorted (PARDISO's input)
         self._a = sp.csr_matrix(a)
         self._a.sort_indices()
         self._csc = a
         self.fallback = None  # SuperLU, once a PARDISO solve failed the residual check
         self.refined = False  # whether the solves needed PARDISO_MORE_REFINEMENT
+        self._refinement = PARDISO_IPARM[7]
+        if np.any(np.diff(self._a.indptr) == 0):
+            raise SingularMatrix("the matrix has an empty row")
+        handle = reuse.take_handle() if isinstance(reuse, _Pardiso) else None
+        pos = None if handle is None else handle.positions(self._a)
+        self.reused = pos is not None
+        if handle is None:
+            _pardiso_solver(_import_pypardiso())  # finds MKL (once a process)
+            handle = Handle(_MKL_RT[0], PARDISO_IPARM)
+        self._handle = handle
         try:
-            self._solver.factorize(self._a)
-        except mod.pardiso_wrapper.PyPardisoError as exc:
+            if self.reused:
+                handle.refactor(self._a, pos)
+            else:
+                handle.analyse_and_factor(self._a, union=True)
+        except PardisoError as exc:
             self._release()
             raise SingularMatrix(str(exc)) from None
-        except ValueError as exc:  # an empty row: singular
-            raise SingularMatrix(str(exc)) from None
+
+    def take_handle(self):
+        """The PARDISO handle, handed over (this factorisation is spent)."""
+        handle, self._handle = getattr(self, "_handle", None), None
+        self.fallback = self.fallback or _Nan()
+        return handle
 
     def _checked(self, b):
-        x = np.asarray(self._solver.solve(self._a, b))
+        x = self._handle.solve(b, self._refinement)
         scale = float(np.max(np.abs(b))) if b.size else 0.0
         res = float(np.max(np.abs(self._a @ x - b))) if b.size else 0.0
         return x, bool(np.all(np.isfinite(x)) and res <= PARDISO_CHECK_RTOL * scale)
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
+    def solve(self, b: np.ndarray, check: bool = True) -> np.ndarray:
+        if self.fallback is None and not check:
+            return self._handle.solve(b, PRECONDITIONER_REFINEMENT)
         if self.fallback is None:
             x, ok = self._checked(b)
-            if not ok and self._solver.iparm[7] < PARDISO_MORE_REFINEMENT:
+            if not ok and self.reused:
+                # the kept analysis (matching, scaling) came from another matrix: analyse this one
+                try:
+                    self._handle.analyse_and_factor(self._a)
+                    self.reused = False
+                    x, ok = self._checked(b)
+                except self._error:
+                    ok = False
+            if not ok and self._refinement < PARDISO_MORE_REFINEMENT and self._handle.analysed:
                 # more steps of iterative refinement on the same factors (kept from now on)
-                self._solver.iparm[7] = PARDISO_MORE_REFINEMENT
+                self._refinement = PARDISO_MORE_REFINEMENT
                 self.refined = True
                 x, ok = self._checked(b)
             if ok:
@@ -204,13 +241,10 @@ class _Pardiso:
         return self.fallback.solve(b)
 
     def _release(self):
-        solver = getattr(self, "_solver", None)
-        if solver is not None:
-            self._solver = None
-            try:
-                solver.free_memory(everything=True)
-            except Exception:  # interpreter shutdown: nothing left to release
-                pass
+        handle = getattr(self, "_handle", None)
+        if handle is not None:
+            self._handle = None
+            handle.release()
 
     def __del__(self):  # PARDISO's memory lives outside Python until released
         self._release()
@@ -219,24 +253,30 @@ class _Pardiso:
 class Factorization:
     """A factorised sparse matrix: ``solve(b)`` returns A^{-1} b; ``backend`` says which."""
 
-    def __init__(self, a, backend: str = "auto"):
+    def __init__(self, a, backend: str = "auto", reuse: Factorization | None = None):
         a = sp.csc_matrix(a, dtype=float)
         self.backend = resolve(backend, a.shape[0])
         if a.shape[0] != a.shape[1]:
             raise ValueError(f"factorize needs a square matrix, not {a.shape}")
         self.shape = a.shape
         if self.backend == "pardiso":
-            self._impl = _Pardiso(a)
+            self._impl = _Pardiso(a, getattr(reuse, "_impl", None))
         else:
             self._impl = _SuperLU(a)
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
+    def solve(self, b: np.ndarray, check: bool = True) -> np.ndarray:
+        """A^{-1} b; ``check=False`` (a preconditioner, whose caller checks its own residual):
+        PARDISO solves without the residual check and with PRECONDITIONER_REFINEMENT steps."""
         b = np.asarray(b, dtype=float)
         if b.shape[0] != self.shape[0]:
             raise ValueError(f"right-hand side of length {b.shape[0]} for a {self.shape} matrix")
+        if self.backend == "pardiso":
+            return self._impl.solve(b, check)
         return self._impl.solve(b)
 
 
-def factorize(a, backend: str = "auto") -> Factorization:
-    """Factorise the square sparse matrix ``a`` with ``backend`` (see the module text)."""
-    return Factorization(a, backend)
+def factorize(a, backend: str = "auto", reuse: Factorization | None = None) -> Factorization:
+    """Factorise the square sparse matrix ``a`` with ``backend`` (see the module text).
+    ``reuse``: the previous factorisation, spent by this call: PARDISO takes over its memory
+    and, for a matrix of the same pattern, its analysis."""
+    return Factorization(a, backend, reuse)

@@ -37,7 +37,8 @@ class Linear:
     def _factor(self, dtau):
         a = (sp.diags(self.mass / dtau) - self.jac).tocsc()
         try:
-            self.lu = direct.factorize(a, self.backend)
+            # PARDISO keeps the previous analysis for a matrix of the same pattern
+            self.lu = direct.factorize(a, self.backend, reuse=self.lu)
         except direct.SingularMatrix:  # exactly singular at this dtau: the step is rejected
             self.lu = None
         self.dtau = dtau
@@ -51,8 +52,10 @@ class Linear:
             return None if self.lu is None else self.lu.solve(r)
         if self.lu is None:
             return None
-        dx, its = jfnk_step(self.prob, self.mass, x, r, dtau, self.lu.solve, self.rtol,
-                            self.max_krylov, self.accept)
+        lu = self.lu
+        dx, its = jfnk_step(self.prob, self.mass, x, r, dtau,
+                            lambda v: lu.solve(v, check=False), self.rtol, self.max_krylov,
+                            self.accept)
         self.krylov_iterations += its
         return dx
 
