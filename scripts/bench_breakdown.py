@@ -3,12 +3,13 @@
     python scripts/bench_breakdown.py [--base DIR] [--grids 128x32,256x64] [--repeats 5]
 
 DIR is a source tree of another version (e.g. `git archive <commit> | tar -x -C DIR`); both
-trees run with this interpreter, one process per run, `output.figures = false`, the numba cache
-warm (one run first, not counted). Parts: the interpreter with the imports of the command line
-(`python -m fvsolver --version`), the full solver's own wall time (the `full: ... steps`
-line of log.txt), and the rest of the process (case, asymptotic solution, numba's cache load,
-netCDF and checkpoint writes, exit). Medians of ``--repeats``; also the peak memory of the
-whole process (its ru_maxrss). Prints a markdown table.
+trees run with this interpreter, one process per run, `output.figures = false`, the numba
+cache warm (one run first, not counted), the trees' runs alternating. Parts: the interpreter
+with the imports of the command line (`python -m fvsolver --version`), the full solver's own
+wall time (the `full: ... steps` line of log.txt), and the rest of the process (case,
+asymptotic solution, numba's cache load, netCDF and checkpoint writes, exit). Medians of
+``--repeats``; also the peak memory of the whole process (its ru_maxrss). Prints a markdown
+table.
 """
 
 from __future__ import annotations
@@ -50,23 +51,35 @@ def run(tree: Path, args: list[str]) -> tuple[float, float]:
     return wall, peak
 
 
-def measure(tree: Path, ny: int, n: int, repeats: int) -> dict:
-    case = tree / "cases" / "parabola-29deg"
+def measure(trees: list[Path], ny: int, n: int, repeats: int) -> list[dict]:
+    """The parts of a run for every tree, the trees' runs alternating (run k of every tree
+    before run k + 1 of any), so that a change of the machine's load hits them alike."""
     sets = ["--set", f"grid.ny={ny}", "--set", f"grid.nsigma={n}",
             "--set", "output.figures=false", "--quiet"]
-    version = [run(tree, ["--version"])[0] for _ in range(repeats)]
-    whole, solver, peaks = [], [], []
+    version = [[] for _ in trees]
+    whole = [[] for _ in trees]
+    solver = [[] for _ in trees]
+    peaks = [[] for _ in trees]
     for k in range(repeats + 1):
-        with tempfile.TemporaryDirectory() as tmp:
-            w, peak = run(tree, ["run", str(case), "--out", tmp, *sets])
-            peaks.append(peak)
-            log = (Path(tmp) / "log.txt").read_text()
-            m = re.findall(r"full: \d+ steps on the final grid, max residual \S+, ([\d.]+) s", log)
-            if k:  # the first run warms the numba cache
-                whole.append(w)
-                solver.append(float(m[-1]))
-    v, s, w = (statistics.median(x) for x in (version, solver, whole))
-    return {"version": v, "solver": s, "rest": w - v - s, "whole": w, "peak_mb": max(peaks)}
+        for i, tree in enumerate(trees):
+            if k:
+                version[i].append(run(tree, ["--version"])[0])
+            case = tree / "cases" / "parabola-29deg"
+            with tempfile.TemporaryDirectory() as tmp:
+                w, peak = run(tree, ["run", str(case), "--out", tmp, *sets])
+                peaks[i].append(peak)
+                log = (Path(tmp) / "log.txt").read_text()
+                m = re.findall(r"full: \d+ steps on the final grid, max residual \S+, ([\d.]+) s",
+                               log)
+                if k:  # the first run warms the numba cache
+                    whole[i].append(w)
+                    solver[i].append(float(m[-1]))
+    out = []
+    for i in range(len(trees)):
+        v, s, w = (statistics.median(x) for x in (version[i], solver[i], whole[i]))
+        out.append({"version": v, "solver": s, "rest": w - v - s, "whole": w,
+                    "peak_mb": max(peaks[i])})
+    return out
 
 
 def main() -> int:
@@ -81,8 +94,8 @@ def main() -> int:
     print("|---|---|---:|---:|---:|---:|---:|")
     for grid in args.grids.split(","):
         ny, n = (int(v) for v in grid.split("x"))
-        for name, tree in trees:
-            r = measure(tree, ny, n, args.repeats)
+        for (name, _), r in zip(trees, measure([t for _, t in trees], ny, n, args.repeats),
+                                strict=True):
             print(f"| {name} | {grid} | {r['version']:.2f} | {r['solver']:.2f} | "
                   f"{r['rest']:.2f} | {r['whole']:.2f} | {r['peak_mb']:.0f} |", flush=True)
     return 0

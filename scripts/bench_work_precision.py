@@ -11,9 +11,10 @@ Scenes (well-posed, from the shipped cases): ``reference`` (cases/parabola-29deg
 does not know is recorded as unavailable. Each run is a fresh process (numba cache warm, one warm-up
 solve on 16x4 first). ``coupled``: the default method (grid sequence, half domain where symmetric,
 JFNK steps preconditioned by the last LU) with SuperLU; ``coupled-pardiso``: the same with PARDISO;
-``newton-lu``: one grid, a fresh Jacobian and LU every step (the yardstick); ``projection``: the
-coupled equations with multigrid-preconditioned GMRES steps (``method = "projection"``, whole
-domain): the solver's wall time (median of ``--repeats``), the whole-process peak memory
+``newton-lu``: one grid, a fresh Jacobian and LU every step (the yardstick); ``projection``
+(the key kept for the csv's rows): the coupled equations with multigrid-preconditioned GMRES
+steps (``linear = "multigrid"``, whole domain; not a pressure-correction scheme): the
+solver's wall time (median of ``--repeats``), the whole-process peak memory
 (ru_maxrss), the pseudo-time steps on the final grid, and the quantities of interest: the wetted
 width, the depth at the centre of the section, the fitted s_y/b_y. Errors are against the finest
 grid's value of the default variant and against the Richardson extrapolation of the two finest
@@ -46,7 +47,7 @@ VARIANTS = {"coupled": {"linear": "superlu"},
                           "linear": "superlu"},
             "projection": {"linear": "multigrid"}}
 LABELS = {"coupled": "coupled, SuperLU", "coupled-pardiso": "coupled, PARDISO",
-          "newton-lu": "Newton-LU (yardstick)", "projection": "projection (multigrid GMRES)"}
+          "newton-lu": "Newton-LU (yardstick)", "projection": "Newton-Krylov, column multigrid"}
 GRIDS = ["16x4", "32x8", "64x16", "128x32", "256x64"]
 FIELDS = ["scene", "variant", "grid", "N", "status", "wall_s", "wall_min_s", "steps",
           "peak_mb", "width", "depth", "r_fit", "residual", "error"]

@@ -1,5 +1,6 @@
-"""method = "projection": the column-projection block step as a multigrid preconditioner of
-Newton-Krylov on the coupled discrete equations (docs/projection.md).
+"""linear = "multigrid": the column-block step as a multigrid preconditioner of Newton-Krylov
+on the coupled discrete equations (docs/projection.md; not a pressure-correction scheme, and
+no longer run by method = "projection", which is refused until that scheme exists).
 
 The discrete equations are those of :class:`fvsolver.solvers.full.FullProblem` (docs/numerics.md
 section 12), unchanged; the pseudo-time steps (M/dtau - dR/dx) dx = R and their
