@@ -3,9 +3,9 @@ A/B in one process, the variants interleaved (run k of every variant before run 
 
     python scripts/bench_direct.py [--grids 64x16,128x32] [--repeats 5]
 
-On the reference scene's half domain (the matrix the default solver factorises), the step
-matrix A = M/dtau - dR/dx at the asymptotic start (dtau = 1) and a second one at a perturbed
-state (dtau = 3):
+On the reference scene's half domain (the matrix the default solver factorises): the step
+matrix A1 = M/dtau - dR/dx at the asymptotic start (dtau = 1), A2 the same Jacobian at
+dtau = 3 (the same pattern), A3 a Jacobian at a perturbed state (its exact zeros differ):
 
 - the coloured layout: NumPy's argsort (before) against the counting sort (after), identical
   output; the colouring and the layout rebuilt for each Jacobian (after) and the memory they
@@ -57,8 +57,10 @@ def bench(grid: str, repeats: int) -> dict:
     xh = half.restrict(x)
     rng = np.random.default_rng(1)
     m = half.mass()
-    a1 = (sp.diags(m) - half.jacobian(xh)).tocsc()
-    a2 = (sp.diags(m / 3.0)
+    jac = half.jacobian(xh)
+    a1 = (sp.diags(m) - jac).tocsc()
+    a2 = (sp.diags(m / 3.0) - jac).tocsc()  # a new dtau
+    a3 = (sp.diags(m / 3.0)
           - half.jacobian(xh * (1 + 1e-3 * rng.standard_normal(xh.size)))).tocsc()
     b = rng.standard_normal(a1.shape[0])
     crow = full.row_slices()["c"].start
@@ -104,14 +106,21 @@ def bench(grid: str, repeats: int) -> dict:
         t = time.perf_counter() - t0
         add("PARDISO before: factorise A1 [s]", t)
 
-        def old_solve(old=old):
+        def old_solve(old=old):  # the earlier _Pardiso.solve: check, then 20 steps
             xo = np.asarray(old.solve(csr1, b))
+            if not relres(csr1, xo, b) <= direct.PARDISO_CHECK_RTOL:
+                old.iparm[7] = direct.PARDISO_MORE_REFINEMENT
+                xo = np.asarray(old.solve(csr1, b))
             return xo, relres(csr1, xo, b)
 
         t0 = time.perf_counter()
         old_solve()
         t = time.perf_counter() - t0
         add("PARDISO before: solve (checked) [s]", t)
+        t0 = time.perf_counter()
+        old_solve()
+        t = time.perf_counter() - t0
+        add("PARDISO before: later solve (checked) [s]", t)
         old2 = direct._pardiso_solver(mod)
         for k, v in direct.PARDISO_IPARM.items():
             old2.iparm[k] = v
@@ -131,6 +140,10 @@ def bench(grid: str, repeats: int) -> dict:
         t = time.perf_counter() - t0
         add("PARDISO after: solve (checked) [s]", t)
         t0 = time.perf_counter()
+        f1.solve(b)
+        t = time.perf_counter() - t0
+        add("PARDISO after: later solve (checked) [s]", t)
+        t0 = time.perf_counter()
         xu = f1.solve(b, check=False)
         t = time.perf_counter() - t0
         add("PARDISO after: solve (unchecked, unrefined) [s]", t)
@@ -141,7 +154,13 @@ def bench(grid: str, repeats: int) -> dict:
         add("PARDISO after: factorise A2, analysis kept [s]", t)
         add("PARDISO after: A2 analysis kept (1 = yes)", float(f2._impl.reused))
         add("PARDISO after: A2 checked relative residual", relres(a2, f2.solve(b), b))
-        del f1, f2
+        t0 = time.perf_counter()
+        f3 = direct.factorize(a3, "pardiso", reuse=f2)
+        t = time.perf_counter() - t0
+        add("PARDISO after: factorise A3 (new Jacobian), reuse [s]", t)
+        add("PARDISO after: A3 analysis kept (1 = yes)", float(f3._impl.reused))
+        add("PARDISO after: A3 checked relative residual", relres(a3, f3.solve(b), b))
+        del f1, f2, f3
         # orderings
         for order in (2, 0):
             h = Handle(direct._MKL_RT[0], {**direct.PARDISO_IPARM, 1: order, 17: -1})
@@ -150,16 +169,16 @@ def bench(grid: str, repeats: int) -> dict:
             t = time.perf_counter() - t0
             add(f"PARDISO iparm[1]={order}: analyse + factorise [s]", t)
             add(f"PARDISO iparm[1]={order}: nnz(L+U) [1e6]", h.iparm[17] / 1e6)
-            pos = h.positions(csr2)
+            pos = h.positions(csr1)
             t0 = time.perf_counter()
-            _ = h.refactor(csr2, pos)
+            _ = h.refactor(csr1, pos)
             t = time.perf_counter() - t0
             add(f"PARDISO iparm[1]={order}: factorise only [s]", t)
             t0 = time.perf_counter()
             xo = h.solve(b, 2)
             t = time.perf_counter() - t0
             add(f"PARDISO iparm[1]={order}: solve [s]", t)
-            add(f"PARDISO iparm[1]={order}: relative residual", relres(csr2, xo, b))
+            add(f"PARDISO iparm[1]={order}: relative residual", relres(csr1, xo, b))
             h.release()
         for spec in ("COLAMD", "MMD_AT_PLUS_A") if a1.shape[0] < 2000 else ("COLAMD",):
             t0 = time.perf_counter()
@@ -188,9 +207,10 @@ def main() -> int:
             ("ratio: PARDISO factorise before / after (analysis kept)",
              "PARDISO before: factorise A2 [s]", "PARDISO after: factorise A2, analysis kept [s]"),
             ("ratio: PARDISO solve before / after (checked)",
-             "PARDISO before: solve (checked) [s]", "PARDISO after: solve (checked) [s]"),
+             "PARDISO before: later solve (checked) [s]",
+             "PARDISO after: later solve (checked) [s]"),
             ("ratio: PARDISO solve before / after (preconditioner)",
-             "PARDISO before: solve (checked) [s]",
+             "PARDISO before: later solve (checked) [s]",
              "PARDISO after: solve (unchecked, unrefined) [s]")):
         print(f"| {label} | " + " | ".join(
             f"{results[g][before] / results[g][after]:.2f}" for g in grids) + " |")

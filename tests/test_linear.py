@@ -157,3 +157,27 @@ def test_a_failed_check_after_a_kept_analysis_analyses_afresh_then_falls_back(
     assert calls == [True, False, False]
     assert isinstance(f._impl.fallback, linear._SuperLU)
     np.testing.assert_allclose(a2 @ x, b, rtol=0, atol=1e-10 * np.max(np.abs(b)))
+
+
+@NEEDS_PARDISO
+@pytest.mark.parametrize("scene", ["reference", "asymmetric, I-dependent laws",
+                                   "reference, Fr = 1"])
+def test_unrefined_pardiso_preconditioner_gives_the_superlu_state(scene):
+    """The Newton-Krylov steps with PARDISO's unchecked, unrefined preconditioner solves
+    reach SuperLU's state to 1e-12 relative, with as many Krylov iterations."""
+    from fvsolver.io.case import load_case
+    from fvsolver.solvers.full import solve_full
+
+    from .scenes import CASES, SCENES
+
+    folder, fr = SCENES[scene]
+    sets = ["grid.ny=32", "grid.nsigma=8"] + ([] if fr is None else [f"flow.froude={fr}"])
+    out = {}
+    for backend in ("pardiso", "superlu"):
+        case = load_case(CASES / folder, sets + [f"solver.linear={backend}"])
+        out[backend] = solve_full(case.channel, case.rheology, case.theta, case.epsilon,
+                                  case.froude, ny=32, nsigma=8, I_char=case.I_char,
+                                  settings=case.solver_settings())
+    a, b = out["pardiso"], out["superlu"]
+    assert np.max(np.abs(a.x - b.x)) <= 1e-12 * np.max(np.abs(b.x))
+    assert a.counts["krylov_iterations"] == b.counts["krylov_iterations"]
