@@ -6,7 +6,8 @@ Back-ends:
   available; the fallback.
 - ``"pardiso"``: Intel MKL PARDISO (the optional package ``pypardiso`` finds MKL, the extra
   ``fvsolver[fast]``; it pulls MKL, about 1 GB installed), called directly
-  (:mod:`fvsolver.solvers.mkl_pardiso`): nested-dissection ordering, weighted matching and
+  (:mod:`fvsolver.solvers.mkl_pardiso`): minimum-degree ordering below
+  :data:`PARDISO_MIN_DEGREE_BELOW` rows, nested dissection above, weighted matching and
   scaling, pivot perturbation 1e-8 and up to two steps of iterative refinement
   (:data:`PARDISO_IPARM`). ``factorize(A, reuse=previous)`` keeps the previous analysis
   when the analysed pattern holds the new one. Each solve is checked (one product with A):
@@ -115,6 +116,11 @@ class _SuperLU:
 #: 128 x 32 (docs/linear-backends.md); perturbation 1e-8 gives 7e-11 (2e-13 with up to 10
 #: refinement steps, but each solve then costs twice as much).
 PARDISO_IPARM = {0: 1, 1: 2, 7: 2, 9: 8, 10: 1, 12: 1}
+#: below this many rows PARDISO orders by minimum degree (iparm[1] = 0) instead of METIS:
+#: analysis + factorisation 1.41x, 1.24x, 1.32x faster on the half problem at 64x16, 128x32,
+#: 256x64 (32705 rows), with 0.94x, 1.05x, 1.11x the fill, growing with N
+#: (scripts/bench_direct.py, docs/performance.md); METIS above
+PARDISO_MIN_DEGREE_BELOW = 50000
 #: a PARDISO solve whose relative residual max|A x - b| / max|b| exceeds this is redone
 #: with up to PARDISO_MORE_REFINEMENT refinement steps, then (still above) by SuperLU, and
 #: so is every later solve with that factorisation
@@ -190,7 +196,8 @@ class _Pardiso:
         self.reused = pos is not None
         if handle is None:
             _pardiso_solver(_import_pypardiso())  # finds MKL (once a process)
-            handle = Handle(_MKL_RT[0], PARDISO_IPARM)
+            order = 0 if self._a.shape[0] < PARDISO_MIN_DEGREE_BELOW else PARDISO_IPARM[1]
+            handle = Handle(_MKL_RT[0], {**PARDISO_IPARM, 1: order})
         self._handle = handle
         try:
             if self.reused:
