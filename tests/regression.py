@@ -7,7 +7,7 @@ committed reference files (tests/data/regression/) with ``fvsolver diff``.
 
 A reference is the file fvsolver writes (``solution.nc``, ``asymptotic.nc``, ``difference.nc``)
 or, for ``infer``, the records of the synthetic profiles, named
-``KIND-VERSION-RUN.nc``: ``KIND`` the file (full, projection, asymptotic, compare, infer),
+``KIND-VERSION-RUN.nc``: ``KIND`` the file (full, multigrid, asymptotic, compare, infer),
 ``VERSION`` (:data:`VERSIONS`) the version of the discretisation that made it. Bump the
 version when the discretisation changes on purpose, then regenerate: the old version's file
 is diffed against the new one and removed, and CHANGES.md records the regeneration and why.
@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "regression"
 
 #: the version of the discretisation behind each kind of reference (in the file names)
-VERSIONS = {"full": "v1", "projection": "v1", "asymptotic": "v1", "compare": "v1", "infer": "v1"}
+VERSIONS = {"full": "v1", "multigrid": "v1", "asymptotic": "v1", "compare": "v1", "infer": "v1"}
 
 #: every full solve of the set is converged to this max |residual| (the case's own tolerance
 #: is 1e-8): the references then hold the discrete solution to about 1e-10 (see TOLERANCES)
@@ -47,7 +47,7 @@ class Run:
     command: str  # run | compare | infer
     case: str
     sets: tuple = ()
-    path: str = ""  # half | whole | reduced | column | projection ("" for infer)
+    path: str = ""  # half | whole | reduced | column | multigrid ("" for infer)
     kinds: tuple = ("full", "asymptotic")
 
 
@@ -74,9 +74,9 @@ RUNS = (
     # no shipped case has N1 = N2 = 0: the reduced problem (u and the fill level) needs a variant
     Run("parabola-29deg-N1-0-N2-0-16x4", "run", "parabola-29deg",
         (*_grid(16, 4), "rheology.N1=0", "rheology.N2=0"), "reduced"),
-    # method = "projection": multigrid-preconditioned Krylov steps on the whole domain
-    Run("parabola-29deg-projection-16x4", "run", "parabola-29deg",
-        (*_grid(16, 4), "solver.method='projection'"), "projection", ("projection",)),
+    # linear = "multigrid": multigrid-preconditioned Krylov steps on the whole domain
+    Run("parabola-29deg-multigrid-16x4", "run", "parabola-29deg",
+        (*_grid(16, 4), "solver.linear='multigrid'"), "multigrid", ("multigrid",)),
     # compare: difference.nc, of a channel and of the flat bed (compared file to file)
     Run("parabola-29deg-16x4", "compare", "parabola-29deg", _grid(16, 4), "half", ("compare",)),
     Run("flat-bagnold-compare-1x16", "compare", "flat-bagnold", ("grid.nsigma=16",), "column",
@@ -106,7 +106,7 @@ COMPARED = {
                     "parabola_fit.N2", "n_points_used", "wetted_region.width_m",
                     "noise.sigma_s_m")),
 }
-COMPARED["projection"] = COMPARED["full"]
+COMPARED["multigrid"] = COMPARED["full"]
 COMPARED["full-column"] = (*FIELDS, "flux", "I_char", "I0", "C")
 #: the flat bed's difference: v and w are zero in both solutions (no relative measure)
 COMPARED["compare-column"] = ("u", "v", "w", "p", "s", "width", "rms_relative_difference_u",
@@ -116,7 +116,7 @@ COMPARED["compare-column"] = ("u", "v", "w", "p", "s", "width", "rms_relative_di
 #: a floor for the quantities that vanish (v and w of the flat bed and of N1 = N2 = 0 are
 #: zero; s is flat there and surface_ratio_fit a slope of rounding noise). Reasons (measured:
 #: docs/regression.md):
-#: - full, projection: the solves stop at max |residual| <= 1e-11 (SOLVER_TOLERANCE). Two
+#: - full, multigrid: the solves stop at max |residual| <= 1e-11 (SOLVER_TOLERANCE). Two
 #:   solves of one grid differ by the residual times the conditioning: PARDISO instead of
 #:   SuperLU moved the fields by at most 8e-13 of their scale, stopping at 1e-8 instead of
 #:   1e-11 by at most 2.5e-7 (w of validity-steep-linear), so about 3e-10 at 1e-11; 1e-7
@@ -128,7 +128,7 @@ COMPARED["compare-column"] = ("u", "v", "w", "p", "s", "width", "rms_relative_di
 #: - compare: differences of the two solutions, of relative size 1e-2 ... 1 of the fields:
 #:   the full fields' noise (3e-10 of their scale) is below 1e-7 of the differences; 1e-5.
 #: - infer: closed forms and linear least squares on 901 points, no iteration: rounding only.
-TOLERANCES = {"full": (1e-7, 1e-12), "projection": (1e-7, 1e-12), "asymptotic": (1e-7, 1e-12),
+TOLERANCES = {"full": (1e-7, 1e-12), "multigrid": (1e-7, 1e-12), "asymptotic": (1e-7, 1e-12),
               "compare": (1e-5, 1e-12), "infer": (1e-9, 0.0)}
 SPECIAL = {"ill_posed": (0.0, 0.5), "ill_posed_fraction": (0.0, 1e-12),
            "surface_ratio_fit": (1e-7, 1e-10), "surface_ratio_difference": (1e-5, 1e-10)}
@@ -158,7 +158,7 @@ def tolerances(kind: str) -> dict:
 @contextlib.contextmanager
 def solver_paths():
     """Records which path each full solve takes: ``half`` (HalfProblem built), ``reduced``
-    (ReducedProblem built), ``projection`` (multigrid linear solver), ``column`` (flat bed);
+    (ReducedProblem built), ``multigrid`` (multigrid linear solver), ``column`` (flat bed);
     ``whole`` when none of them."""
     import fvsolver.front.run as front_run
     import fvsolver.solvers.full.continuation as cont
@@ -175,7 +175,7 @@ def solver_paths():
             return func(*a, **k)
         return wrapper
 
-    for (m, n), f, label in zip(saved, originals, ("half", "reduced", "projection", "column"),
+    for (m, n), f, label in zip(saved, originals, ("half", "reduced", "multigrid", "column"),
                                 strict=True):
         setattr(m, n, spy(f, label))
     try:
@@ -186,7 +186,7 @@ def solver_paths():
 
 
 def path_taken(seen: set[str]) -> str:
-    for label in ("column", "projection", "reduced", "half"):
+    for label in ("column", "multigrid", "reduced", "half"):
         if label in seen:
             return label
     return "whole"
@@ -207,7 +207,7 @@ def run_one(run: Run, out: Path) -> dict[str, Path]:
         code = main(args)
     if code != 0:
         raise RuntimeError(f"fvsolver {' '.join(args)}: exit {code}")
-    names = {"full": "solution.nc", "projection": "solution.nc", "asymptotic": "asymptotic.nc",
+    names = {"full": "solution.nc", "multigrid": "solution.nc", "asymptotic": "asymptotic.nc",
              "compare": "difference.nc"}
     files = {k: out / names[k] for k in run.kinds}
     files["path"] = path_taken(seen)
