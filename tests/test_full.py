@@ -420,8 +420,8 @@ def test_a_turning_point_in_the_froude_number_is_reported_clearly():
     msg = str(info.value)
     assert "continuation" in msg and "no further" in msg
     # pseudo-arclength continuation goes on from where the natural one stalled and finds the
-    # fold on the path (eps and Fr both move along it), beyond Fr = 3 where the scene
-    # converges (below) and before the target
+    # fold in Fr at the case's eps (tests/test_fold_message.py), beyond Fr = 3 where the
+    # scene converges (below) and before the target
     assert "finds a fold of the steady branch at" in msg
     fold_fr = float(msg.split("finds a fold of the steady branch at (eps, Fr) = (")[1]
                     .split(",")[1].split(")")[0])

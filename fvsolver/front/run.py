@@ -88,10 +88,12 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
     restart_path = out / "restart.nc"
     identity = case_identity(case)
     history = case_attributes(case)["history"]
-    x0 = None
+    x0 = x0_point = None
     if resume:
-        x0, rattrs = read_restart(restart_path, prob)
-        differs = check_identity(rattrs, identity, restart_path)
+        checked = []
+        x0, rattrs = read_restart(restart_path, prob, check=lambda a: checked.extend(
+            check_identity(a, identity, restart_path)))  # the case first, then the state
+        differs = checked
         kind = rattrs.get("stage", "")
         note = f"; {rattrs['note']}" if "note" in rattrs else ""
         log.info(f"resuming from {restart_path} (stage {kind or 'unknown'}: "
@@ -100,9 +102,19 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
                  f"{float(rattrs.get('residual', float('nan'))):.3e}{note})")
         for d in differs:
             log.info(f"--resume: {d}")
-        if differs and "case_path" in rattrs:
-            log.info("--resume: the checkpoint is used as the starting state for these values "
-                     "(continuation)")
+        x0_point = state_point(rattrs)
+        if differs and "case_path" in rattrs and kind != "initial":
+            here = (case.epsilon, case.froude,
+                    settings.area if settings.control == "area" else None)
+            if x0_point is None or tuple(x0_point) == here:
+                how = "a direct solve from it"
+            else:
+                how = ("natural continuation in what differs, then pseudo-arclength "
+                       "continuation")
+            where = ("" if x0_point is None else
+                     f" from its state at (eps, Fr) = ({x0_point[0]:.6g}, {x0_point[1]:.6g})")
+            log.info(f"--resume: continuing{where} to the case's (eps, Fr) = "
+                     f"({case.epsilon:.6g}, {case.froude:.6g}): {how}")
         if kind == "initial":
             log.info("--resume: the checkpoint holds only the starting state of a run stopped "
                      "before its first solve ended; starting afresh (grid sequence)")
@@ -114,12 +126,13 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
     log.info(f"full: {case.nsigma} x {case.ny} (nsigma x ny), tolerance {tol:g}, wall-time limit "
              f"{case.settings.solver.max_wall_time_s:g} s")
 
-    def save(x, it, stage, kind, note=None, converged=False):
+    def save(x, it, stage, kind, note=None, converged=False, point=None):
         r = float(np.max(np.abs(prob.residual(x))))
         attrs = {"history": history, "iteration": it, "residual": r,
                  "case": case.directory.name, **identity,
                  "stage": kind, "stage_detail": str(stage) if stage else STAGES[kind],
                  "converged": int(converged)}
+        attrs.update(point_attributes(point, stage, case, settings))
         if note:
             attrs["note"] = note
         write_restart(restart_path, prob, x, attrs)
@@ -171,7 +184,8 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
     try:
         sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
                          ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
-                         settings=settings, x0=x0, monitor=progress, on_good_state=checkpoint)
+                         settings=settings, x0=x0, monitor=progress, on_good_state=checkpoint,
+                         x0_point=x0_point, x0_name="the checkpoint's state", warn=log.warning)
     except Interrupted as exc:
         import signal
 
@@ -193,9 +207,18 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
             if "continuation" in st and kind == "final":
                 kind = "continuation"  # the last point of a path that went no further
             note = st or f"not a steady state: the last good state when the run ended ({exc})"
-            save(exc.solution.x, exc.solution.iterations, stage, kind, note=note)
-            saved = f"; the last good state is saved in {restart_path} (resume with --resume)"
-            saved = peak_hint(case, prob, exc.solution.x) + saved
+            save(exc.solution.x, exc.solution.iterations, stage, kind, note=note,
+                 point=exc.solution.counts.get("point"))
+            hint = peak_hint(case, prob, exc.solution.x)
+            if "\n" in str(exc):  # a message in lines: the path on a line of its own
+                import textwrap
+
+                hint = "".join("\n  " + t for t in textwrap.wrap(hint.lstrip("; "), 110))
+                saved = (f"{hint}\n  the last good state is saved in (resume with --resume)"
+                         f"\n  {restart_path}")
+            else:
+                saved = (f"{hint}; the last good state is saved in {restart_path} (resume "
+                         "with --resume)")
         cls = SolverStopped if isinstance(exc, SolverStopped) else SolverError
         raise cls(f"{exc}{saved}", solution=exc.solution) from exc
     save(sol.x, sol.iterations, None, "final", converged=True)
@@ -206,8 +229,8 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
     attrs = full_attributes(case, sol, grid)
     well_posedness_diagnostic(case, fields, attrs)
     if "fresh_start_after" in sol.counts:
-        log.info(f"note: the given start led nowhere ({sol.counts['fresh_start_after'][:300]}); "
-                 "the solution comes from a fresh start (the asymptotic solution)")
+        log.info("note: the solution comes from a fresh start (the asymptotic solution): the "
+                 "checkpoint's state led nowhere (see the warning above)")
     path = netcdf.write_fields(out / "solution.nc", grid.y, grid.sigma, grid.b, grid.s, fields,
                                attrs)
     log.info(f"full: {sol.iterations} steps on the final grid, max residual {sol.residual:.3e}, "
@@ -221,6 +244,32 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
         p = figure6(case, sol, grid, fields, out / "figures" / "full_vs_asymptotic.png")
         log.info(f"wrote {p}")
     return sol
+
+
+def point_attributes(point, stage, case, settings) -> dict:
+    """``state_epsilon``, ``state_froude`` (and ``state_area`` under area control) of a
+    checkpoint: the parameters at which its state is (or is on its way to) a steady state:
+    ``point`` when given, else the stage's (a continuation point), else the case's."""
+    if point is None:
+        if getattr(stage, "kind", "final") == "continuation" and stage.continuation:
+            point = (stage.epsilon, stage.froude, stage.area)
+        else:
+            point = (case.epsilon, case.froude,
+                     settings.area if settings.control == "area" else None)
+    out = {"state_epsilon": float(point[0]), "state_froude": float(point[1])}
+    if point[2] is not None:
+        out["state_area"] = float(point[2])
+    return out
+
+
+def state_point(attrs: dict):
+    """(eps, Fr, area) of a checkpoint's state (:func:`point_attributes`), None for a
+    checkpoint that does not record it (an older fvsolver)."""
+    if "state_epsilon" not in attrs or "state_froude" not in attrs:
+        return None
+    area = attrs.get("state_area")
+    return (float(attrs["state_epsilon"]), float(attrs["state_froude"]),
+            None if area is None else float(area))
 
 
 def run_flat(case: Case, out: Path) -> None:

@@ -63,8 +63,11 @@ def write_restart(path: Path, prob: FullProblem, x: np.ndarray, attrs: dict) -> 
     return Path(path)
 
 
-def read_restart(path: Path, prob: FullProblem) -> tuple[np.ndarray, dict]:
-    """The state vector stored in ``path`` for ``prob``'s grid, and the file's attributes."""
+def read_restart(path: Path, prob: FullProblem, check=None) -> tuple[np.ndarray, dict]:
+    """The state vector stored in ``path`` for ``prob``'s grid, and the file's attributes.
+
+    ``check(attrs)`` (e.g. :func:`check_identity`) runs on the attributes first, before the
+    grid and the state are checked, so a checkpoint of another case is refused as such."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"no checkpoint to resume from: {path} does not exist",
@@ -72,6 +75,8 @@ def read_restart(path: Path, prob: FullProblem) -> tuple[np.ndarray, dict]:
     try:
         with netCDF4.Dataset(path) as ds:
             attrs = {k: ds.getncattr(k) for k in ds.ncattrs()}
+            if check is not None:
+                check(attrs)
             grid = (int(ds.nsigma), int(ds.ny))
             if grid != (prob.nsigma, prob.ny):
                 raise InputError(
@@ -142,13 +147,19 @@ def case_identity(case) -> dict:
 
 
 def check_identity(attrs: dict, identity: dict, path: Path) -> list[str]:
-    """Refuse (InputError) a checkpoint of another case; return the values that differ
+    """Refuse (InputError) a checkpoint of another case (another case file, or the same file
+    with another channel: the state lives on another section); return the values that differ
     (``key: checkpoint -> now``), empty when the checkpoint is of these very values."""
     import json
 
     if "case_path" not in attrs:
         return ["the checkpoint carries no case identity (written by an older fvsolver): "
                 "its values cannot be compared"]
+    try:
+        old = json.loads(attrs.get("case_values", "{}"))
+    except ValueError:
+        old = {}
+    new = json.loads(identity["case_values"])
     if attrs["case_path"] != identity["case_path"]:
         raise InputError(
             f"the checkpoint belongs to another case: {attrs['case_path']} "
@@ -157,11 +168,17 @@ def check_identity(attrs: dict, identity: dict, path: Path) -> list[str]:
             "without --resume to start afresh)", file=str(path), key="--resume")
     if attrs.get("case_hash") == identity["case_hash"]:
         return []
-    try:
-        old = json.loads(attrs.get("case_values", "{}"))
-    except ValueError:
-        old = {}
-    new = json.loads(identity["case_values"])
+    channel = [k for k in sorted(set(old) | set(new))
+               if k.startswith("channel.") and old.get(k) != new.get(k)] if old else []
+    if channel:  # the same file, edited: the state lives on another channel
+        def values(d):
+            return ", ".join(f"{k} = {d.get(k, '(unset)')!r}" for k in channel)
+
+        raise InputError(
+            f"the checkpoint belongs to another case: it was written for {attrs['case_path']} "
+            f"with {values(old)}, and this run is {identity['case_path']} with {values(new)} "
+            "(the channel changed since); allowed: a checkpoint of this channel (run without "
+            "--resume to start afresh)", file=str(path), key="--resume")
     return [f"{k}: {old.get(k, '(unset)')!r} in the checkpoint, {new.get(k, '(unset)')!r} now"
             for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)] or [
         "the case values differ from the checkpoint's (not comparable in detail)"]

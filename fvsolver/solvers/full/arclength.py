@@ -34,7 +34,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from fvsolver.errors import SolverError
-from fvsolver.solvers.full.diagnostics import smallest_singular_value
+from fvsolver.solvers.full.diagnostics import singular_pair
 from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.stability import lu_det_sign, whole
@@ -298,6 +298,9 @@ class ArclengthResult:
     fold_lam: float | None = None
     sigma_min: float | None = None
     branch: Branch | None = None
+    #: at a fold: the whole-domain Jacobian's smallest singular vector (``singular_pair``)
+    null_vector: np.ndarray | None = None
+    before: BranchPoint | None = None  # at a fold: the last branch point walked before it
 
     @property
     def reached(self) -> bool:
@@ -355,16 +358,18 @@ def continue_arclength(make, lam0: float, x0: np.ndarray, lam_target: float,
                                "steady state was found there from the branch", branch=br)
     if br.folds:
         f = br.folds[0]
-        smin = None
+        smin = vec = None
         if diagnose:
             full, xf = whole(make(f.lam), f.x)
-            smin = smallest_singular_value(full, xf)
+            smin, vec = singular_pair(full, xf)
         sm = "" if smin is None else f", smallest singular value of the Jacobian {smin:.3g}"
         return ArclengthResult("fold", f.lam, f.x,
                                f"the steady branch turns back at a fold lam* = {f.lam:.6g} "
                                f"before lam = {lam_target:.6g} (|dlam/ds| = {abs(f.tl):.1e}"
                                f"{sm}): no steady state on this branch beyond it",
-                               fold_lam=f.lam, sigma_min=smin, branch=br)
+                               fold_lam=f.lam, sigma_min=smin, branch=br, null_vector=vec,
+                               before=max((p for p in br.points if p.s < f.s),
+                                          key=lambda p: p.s, default=None))
     return ArclengthResult("failed", last.lam, last.x,
                            f"arclength continuation ended at lam = {last.lam:.6g}: "
                            f"{br.reason}", branch=br)
@@ -387,18 +392,35 @@ def newton(prob, x, tol: float, max_iter: int = 12):
     return None
 
 
-def path_fallback(make, at, lam: float, x: np.ndarray, half: bool, tol: float = 1e-8,
-                  max_steps: int = 40) -> tuple[np.ndarray | None, str]:
-    """The driver's fallback when natural continuation along its straight path stalls.
+@dataclass
+class Fold:
+    """A fold located by :func:`path_fallback`: path point ``lam``, (eps, Fr, area) there,
+    the whole problem and state, the smallest singular value and its vector (or None), and
+    the last branch point before it, (lam, whole state) or None."""
 
-    ``make(eps, Fr, area)`` builds the FullProblem, ``at(l)`` the path's point at l in
-    [0, 1], (lam, x) the last steady state of the path (whole domain). Returns (whole-domain
-    steady state at l = 1, text) if the arclength branch reaches the target, else
-    (None, text saying where it folds or why it ended)."""
+    lam: float
+    point: tuple
+    problem: FullProblem
+    x: np.ndarray
+    sigma_min: float | None
+    null_vector: np.ndarray | None
+    before: tuple | None = None
+
+
+def path_fallback(make, at, lam: float, x: np.ndarray, half: bool, tol: float = 1e-8,
+                  max_steps: int = 40):
+    """The driver's fallback when natural continuation along a straight leg stalls.
+
+    ``make(eps, Fr, area)`` builds the FullProblem, ``at(l)`` the leg's point at l in [0, 1],
+    (lam, x) the last steady state of the leg (whole domain). Returns (whole-domain steady
+    state at l = 1, text, None) if the arclength branch reaches the leg's end; else (None,
+    text, fold): ``fold`` a :class:`Fold` where the branch turns back, or None with ``text``
+    saying why the walk ended."""
+    template = HalfProblem(make(*at(lam))) if half else None
 
     def make_l(lv):
         p = make(*at(lv))
-        return HalfProblem(p) if half else p
+        return p if template is None else template.with_full(p)
 
     p0 = make_l(lam)
     x0 = p0.restrict(x) if half else x
@@ -406,11 +428,11 @@ def path_fallback(make, at, lam: float, x: np.ndarray, half: bool, tol: float = 
                              lam_scale=1.0)
     if res.reached:
         xf = make_l(1.0).expand(res.x) if half else res.x
-        return xf, f"pseudo-arclength continuation from path point {lam:.4g}: {res.message}"
+        return xf, f"pseudo-arclength continuation from leg point {lam:.4g}: {res.message}", None
     if res.status == "fold":
-        e, f, _ = at(res.fold_lam)
-        return None, (f"; pseudo-arclength continuation finds a fold of the steady branch at "
-                      f"(eps, Fr) = ({e:.4g}, {f:.4g}) (path point {res.fold_lam:.4g}, "
-                      f"smallest singular value {res.sigma_min:.3g}): no steady state on "
-                      "this branch beyond it")
-    return None, f"; pseudo-arclength continuation: {res.message}"
+        full, xf = whole(make_l(res.fold_lam), res.x)
+        b = res.before
+        before = None if b is None else (b.lam, whole(make_l(b.lam), b.x)[1])
+        return None, "", Fold(res.fold_lam, at(res.fold_lam), full, xf, res.sigma_min,
+                              res.null_vector, before)
+    return None, f"; pseudo-arclength continuation: {res.message}", None

@@ -53,7 +53,8 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
                froude: float = 0.0, ny: int = 32, nsigma: int = 16, I_char: float | None = None,
                settings: SolverSettings | None = None, *, x0: np.ndarray | None = None,
                callback=None, on_good_state=None, monitor: Monitor | None = None,
-               **options) -> FullSolution:
+               x0_point: tuple | None = None, x0_name: str = "the given starting state",
+               warn=None, **options) -> FullSolution:
     """Steady full solution; :func:`_solve_full_at` at ``delta``, or by the regularisation
     ladder.
 
@@ -67,9 +68,15 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     ``ladder``: True always, False never, None (default) when static zones are expected
     (:func:`static_zones_expected`), and as a second try after a failure for a law with a
     yield stress ratio at most LADDER_RETRY_MARGIN above its threshold. A rung that fails
-    raises SolverError whose solution is the steady state of the last rung reached. A given
-    ``x0`` that leads nowhere is followed by a fresh start (``counts["fresh_start_after"]``
-    says why).
+    raises SolverError whose solution is the steady state of the last rung reached.
+
+    A given ``x0`` (a checkpoint) is solved at the target first; if that fails and
+    ``x0_point = (eps, Fr, area)`` says where x0 is (near) a steady state, the path of
+    :func:`solve_continued` goes on from there (``x0_name`` names it in messages): natural
+    continuation in the parameters that differ, then pseudo-arclength continuation. A fold
+    located on that path ends the run (SolverError). Any other failure is followed by a
+    fresh start (grid sequence from the asymptotic solution), announced through
+    ``warn(text)`` with the reason (``counts["fresh_start_after"]`` records it).
 
     ``settings`` (a :class:`SolverSettings`; default, the defaults) says how; ``options`` are
     changes to it by name (``tol=1e-10``, ``sequence=False``). ``callback(StepReport)`` hears
@@ -80,21 +87,26 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     delta, ladder = settings.delta, settings.ladder
     args = dict(froude=froude, ny=ny, nsigma=nsigma, I_char=I_char, callback=callback,
                 on_good_state=on_good_state, monitor=monitor)
+    given = dict(x0_point=None if x0_point is None else tuple(x0_point), x0_name=x0_name)
     rungs = regularisation_ladder(delta)
     use = ladder if ladder is not None else static_zones_expected(rheology, theta)
     if x0 is not None and not use:
         # a given start (a checkpoint, perhaps of a very different scene): if it leads
         # nowhere, start afresh from the asymptotic solution (with the grid sequence)
         try:
-            return _solve_full_at(channel, rheology, theta, epsilon, settings, x0=x0, **args)
+            return _solve_full_at(channel, rheology, theta, epsilon, settings, x0=x0, **args,
+                                  **given)
         except SolverStopped:
             raise
         except SolverError as exc:
-            try:
-                sol = solve_full(channel, rheology, theta, epsilon, settings=settings,
-                                 x0=None, **args)
-            except SolverError:
-                raise exc from None
+            if exc.solution is not None and "fold" in exc.solution.counts:
+                raise  # the branch from the given start turns back: a fresh start finds that
+            why = str(exc).split("\n")[0][:300]
+            if warn is not None:
+                warn(f"warning: {x0_name} led nowhere ({why}); starting afresh from the "
+                     "asymptotic solution (grid sequence)")
+            sol = solve_full(channel, rheology, theta, epsilon, settings=settings, x0=None,
+                             **args)
             sol.counts["fresh_start_after"] = str(exc)
             return sol
     if len(rungs) == 1 or ladder is False:
@@ -155,7 +167,9 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
                    settings: SolverSettings, froude: float = 0.0, ny: int = 32,
                    nsigma: int = 16, I_char: float | None = None,
                    x0: np.ndarray | None = None, callback=None, on_good_state=None,
-                   monitor: Monitor | None = None, rung: float | None = None) -> FullSolution:
+                   monitor: Monitor | None = None, rung: float | None = None,
+                   x0_point: tuple | None = None,
+                   x0_name: str = "the given starting state") -> FullSolution:
     """Steady full solution, started from the asymptotic one (or from ``x0``).
 
     With ``sequence`` (and no ``x0``), coarser grids (halving ny and nsigma, down to 16 x 4)
@@ -163,7 +177,9 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
     (default: whenever the channel is symmetric and ny is even) solves the left half with
     exact mirror conditions. ``monitor`` (a Monitor) hears every stage and step, and may stop
     the run (SolverStopped). A coarse grid without a steady state does not end the run: the
-    best state it reached starts the next grid.
+    best state it reached starts the next grid. A given ``x0`` is continued from its own
+    point ``x0_point`` (when given) and never replaced by a start from the easy end here
+    (:func:`solve_full` decides on a fresh start).
     """
     t0 = time.perf_counter()
     s = settings
@@ -211,6 +227,9 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
         return Stage(nn, nyy, i + 1, len(levels), *target, regularisation=rung)
 
     best_point = None  # where a failed coarse grid's continuation got to
+    given = x0 is not None
+    if given and x0_point is not None:
+        best_point = tuple(x0_point)
 
     if x0 is None:
         x0 = initial_state(problem(*levels[0]), asym)
@@ -263,12 +282,15 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
                                half(ny), lambda e: easy_start(ny, nsigma, e), continued,
                                stage=stage(len(levels) - 1, ny, nsigma),
                                on_good_state=on_good_state, dtau0=dtau0, callback=callback,
-                               start=None if best_point is None else (x0, best_point),
-                               continuation=continuation, **arc, **kw)
+                               start=None if best_point is None else (
+                                   x0, best_point, x0_name if given else
+                                   "the best state of the coarser grids"),
+                               continuation=continuation, from_scratch=not given, **arc, **kw)
     except SolverError as exc:
         if coarse_failed and not isinstance(exc, SolverStopped):
             nyy, nn, _ = coarse_failed[0]
-            raise type(exc)(f"{exc} (the coarse grid {nn} x {nyy} (nsigma x ny) had no "
+            sep = "\n  " if "\n" in str(exc) else " "
+            raise type(exc)(f"{exc}{sep}(the coarse grid {nn} x {nyy} (nsigma x ny) had no "
                             "steady state either)", solution=exc.solution) from exc
         raise
     if continued:

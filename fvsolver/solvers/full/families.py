@@ -53,3 +53,38 @@ def family(prob: FullProblem, parameter: str, half: bool = False):
         return hp
 
     return make
+
+
+def natural_limit(make, lam0: float, x0: np.ndarray, lam_max: float, step: float,
+                  resolution: float = 1e-4, solve=None) -> tuple[float, float | None, np.ndarray]:
+    """How far natural continuation in one parameter gets: from the steady state x0 of
+    make(lam0), steps of ``step`` towards lam_max, each solved from the previous state; after
+    the first failure the step is halved (from the last converged state) until it is below
+    ``resolution``. Returns (the last lam that converged, the nearest lam above it that did
+    not (None if lam_max was reached), the state at the last converged lam).
+
+    ``solve(prob, x)`` solves one point (default: pseudo-time stepping of
+    :func:`fvsolver.solvers.full.continuation.solve_level` on the whole domain, tolerance
+    1e-8). A reference for the fold that pseudo-arclength continuation locates: the fold
+    lies between the two values returned (at fixed eps when ``make`` is the Fr family)."""
+    from fvsolver.errors import SolverError
+    from fvsolver.solvers.full.continuation import solve_level
+
+    if solve is None:
+        def solve(prob, x):
+            return solve_level(prob, x, False, tol=1e-8, max_iter=200).x
+    lam, x, failed, h = lam0, x0, None, step
+    while h >= resolution:
+        nxt = min(lam + h, lam_max)
+        if failed is not None and nxt >= failed:
+            h /= 2
+            continue
+        try:
+            x = solve(make(nxt), x)
+            lam = nxt
+            if lam >= lam_max:
+                return lam, None, x
+        except SolverError:
+            failed = nxt
+            h /= 2
+    return lam, failed, x

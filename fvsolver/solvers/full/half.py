@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -80,6 +82,13 @@ class HalfProblem:
         if self.rows.size != size:
             raise AssertionError("half problem is not square")
         self.channel = full.channel
+
+    def with_full(self, full: FullProblem) -> HalfProblem:
+        """This half problem for another FullProblem on the same grid (the mirror maps depend
+        on the grid only, and are shared)."""
+        hp = copy.copy(self)
+        hp.full = full
+        return hp
 
     # the interface pseudo_time uses ----------------------------------------------------
     def expand(self, xh: np.ndarray) -> np.ndarray:
