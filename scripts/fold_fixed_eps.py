@@ -13,11 +13,9 @@ On the reference scene (cases/parabola-29deg) and the grid (ny x nsigma), it run
    (exit 3 at the fold, from the checkpoint);
 
 then natural continuation in Fr at the case's eps from the converged Fr = below state
-(:func:`fvsolver.solvers.full.families.natural_limit`, steps 0.02 bisected to 1e-4): the
-last Fr that converges and the first that does not. The fold of the message must lie
-between the last value that converges and NATURAL_GAP above it (pseudo-time steps stall
-just below a fold: on 16x4 from Fr = 3.4525, 6.7e-4 below the fold, while a longer step from
-3.4375 converges at 3.45312). Prints a Markdown record.
+(:func:`fvsolver.solvers.full.families.natural_limit`: Newton from the previous state,
+steps 0.02 bisected to 1e-5): the last Fr that converges and the first that does not. The
+fold of the message must lie between them (within 1e-5). Prints a Markdown record.
 """
 
 from __future__ import annotations
@@ -34,9 +32,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "parabola-29deg"
-#: natural continuation (pseudo-time solves) stalls this close below the fold at most; a
-#: steady state where it converges proves the fold is not below it
-NATURAL_GAP = 1e-3
+#: the bisection's resolution, and the slack of the comparison
+SLACK = 1e-5
 FOLD = re.compile(r"finds a fold of the steady branch at \(eps, Fr\) = \(([0-9.eE+-]+), "
                   r"([0-9.eE+-]+)\)")
 
@@ -72,7 +69,7 @@ def natural_reference(out: Path, grid: tuple[int, int], below: float, target: fl
                        case.I_char, case.nsigma, case.ny)
     x, attrs = read_restart(out / "restart.nc", prob)
     assert int(attrs["converged"]) == 1
-    return natural_limit(family(prob, "froude"), below, x, target, 0.02, 1e-4)[:2]
+    return natural_limit(family(prob, "froude"), below, x, target, 0.02, SLACK)[:2]
 
 
 def main(argv=None) -> int:
@@ -114,11 +111,11 @@ def main(argv=None) -> int:
         f = "" if fold is None else f"({fold[0]:.4g}, {fold[1]:.6g})"
         print(f"| {what} | `{cmd}` | {rc} | {wall:.1f} | {f} |")
     print(f"\nnatural continuation in Fr at eps = 0.09 from the Fr = {args.below:g} state (steps "
-          f"0.02 bisected to 1e-4): converges at Fr = {last:.6g}, fails at "
+          f"0.02 bisected to 1e-5, Newton): converges at Fr = {last:.6g}, fails at "
           f"{'-' if failed is None else f'{failed:.6g}'}")
     print(f"resume started afresh: {fresh_start}")
     ok = (fresh is not None and rfold is not None and failed is not None
-          and last - 1e-6 <= fresh[1] <= last + NATURAL_GAP and abs(rfold[1] - fresh[1]) < 1e-4
+          and last - SLACK <= fresh[1] <= failed + SLACK and abs(rfold[1] - fresh[1]) < 1e-4
           and rows[2][2] == 0 and not fresh_start)
     print(f"fold of the message within the natural bracket, resume = fresh: {ok}")
     return 0 if ok else 1

@@ -18,8 +18,9 @@ from fvsolver.solvers.full.families import family, natural_limit
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "parabola-29deg"
 FOLD = re.compile(r"finds a fold of the steady branch at \(eps, Fr\) = \(([0-9.]+), ([0-9.]+)\)")
-#: natural continuation (pseudo-time solves) stalls at most this far below a fold
-NATURAL_GAP = 1e-3
+#: the fold located by pseudo-arclength continuation (|dFr/ds| <= 1e-6 by regula falsi)
+#: against the bracket of natural continuation (bisected to 1e-5)
+SLACK = 1e-5
 
 
 def _case(ny, n, froude=0.0):
@@ -53,15 +54,15 @@ def test_exit_3_names_the_fold_at_the_cases_eps_whatever_the_target():
     assert e5 == e4 == case.epsilon
     assert abs(f5 - f4) < 1e-5
     assert sol.counts["fold"][0] == case.epsilon and abs(sol.counts["fold"][1] - f5) < 1e-5
-    # natural continuation in Fr at eps = 0.09, run here from a converged Fr = 3 state,
-    # converges up to just below that fold and not beyond it
+    # natural continuation in Fr at eps = 0.09 (Newton from the previous state), run here
+    # from a converged Fr = 3 state, converges up to that fold and not beyond it
     prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, 3.0,
                        case.I_char, case.nsigma, case.ny)
     x3 = solve_full(case.channel, case.rheology, case.theta, case.epsilon, 3.0, ny=16,
                     nsigma=4, I_char=case.I_char).x
-    last, failed, _ = natural_limit(family(prob, "froude"), 3.0, x3, 5.0, 0.05, 1e-4)
-    assert failed is not None
-    assert last - 1e-6 <= f5 <= last + NATURAL_GAP, (last, failed, f5)
+    last, failed, _ = natural_limit(family(prob, "froude"), 3.0, x3, 5.0, 0.05, 1e-5)
+    assert failed is not None and failed - last < 2e-5
+    assert last - SLACK <= f5 <= failed + SLACK, (last, failed, f5)
     # what the message says about the fold
     assert "in Fr at eps = 0.09" in msg
     for part in ("null vector", "by column, all unknowns", "by column, u alone", "by unknown",
@@ -126,5 +127,6 @@ def test_reference_scene_64x16_exit_3_at_the_fold_natural_continuation_finds():
                    nsigma=16, I_char=case.I_char).x
     prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, 3.6,
                        case.I_char, case.nsigma, case.ny)
-    last, failed, _ = natural_limit(family(prob, "froude"), 3.6, x, 4.0, 0.02, 1e-4)
-    assert failed is not None and last - 1e-6 <= fold <= last + NATURAL_GAP, (last, fold)
+    last, failed, _ = natural_limit(family(prob, "froude"), 3.6, x, 4.0, 0.02, 1e-5)
+    assert failed is not None and failed - last < 2e-5
+    assert last - SLACK <= fold <= failed + SLACK, (last, failed, fold)

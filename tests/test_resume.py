@@ -101,6 +101,8 @@ def test_a_resume_that_cannot_continue_starts_afresh_with_a_warning(
     monkeypatch.setattr(driver, "_solve_full_at", no_path_from_the_checkpoint)
     assert _run(d, out, 3.2, "--resume") == 0
     err = capsys.readouterr().err  # --quiet: only warnings reach the terminal
+    assert all(len(line) < 120 for line in err.splitlines())
+    err = " ".join(err.split())
     assert "warning: the checkpoint's state led nowhere" in err
     assert "no step reduces the residual (a test)" in err and "starting afresh" in err
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import textwrap
 import time
 
 import numpy as np
@@ -70,13 +71,14 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
     yield stress ratio at most LADDER_RETRY_MARGIN above its threshold. A rung that fails
     raises SolverError whose solution is the steady state of the last rung reached.
 
-    A given ``x0`` (a checkpoint) is solved at the target first; if that fails and
-    ``x0_point = (eps, Fr, area)`` says where x0 is (near) a steady state, the path of
-    :func:`solve_continued` goes on from there (``x0_name`` names it in messages): natural
-    continuation in the parameters that differ, then pseudo-arclength continuation. A fold
-    located on that path ends the run (SolverError). Any other failure is followed by a
-    fresh start (grid sequence from the asymptotic solution), announced through
-    ``warn(text)`` with the reason (``counts["fresh_start_after"]`` records it).
+    A given ``x0`` (a checkpoint) with ``x0_point = (eps, Fr, area)``, where x0 is (near)
+    a steady state, other than the target is continued from there (``x0_name`` names it in
+    messages; :func:`solve_continued`): solved at its own point, then natural continuation
+    in the parameters that differ, then pseudo-arclength continuation; without a point, or
+    at the target's, it is solved at the target directly. A fold located on that path ends
+    the run (SolverError). Any other failure is followed by a fresh start (grid sequence
+    from the asymptotic solution), announced through ``warn(text)`` with the reason
+    (``counts["fresh_start_after"]`` records it).
 
     ``settings`` (a :class:`SolverSettings`; default, the defaults) says how; ``options`` are
     changes to it by name (``tol=1e-10``, ``sequence=False``). ``callback(StepReport)`` hears
@@ -101,10 +103,11 @@ def solve_full(channel: Channel, rheology: Rheology, theta: float, epsilon: floa
         except SolverError as exc:
             if exc.solution is not None and "fold" in exc.solution.counts:
                 raise  # the branch from the given start turns back: a fresh start finds that
-            why = str(exc).split("\n")[0][:300]
+            why = " ".join(str(exc).split())[:300]
             if warn is not None:
-                warn(f"warning: {x0_name} led nowhere ({why}); starting afresh from the "
-                     "asymptotic solution (grid sequence)")
+                warn("\n  ".join(textwrap.wrap(
+                    f"warning: {x0_name} led nowhere ({why}); starting afresh from the "
+                    "asymptotic solution (grid sequence)", 110)))
             sol = solve_full(channel, rheology, theta, epsilon, settings=settings, x0=None,
                              **args)
             sol.counts["fresh_start_after"] = str(exc)

@@ -63,16 +63,21 @@ def natural_limit(make, lam0: float, x0: np.ndarray, lam_max: float, step: float
     ``resolution``. Returns (the last lam that converged, the nearest lam above it that did
     not (None if lam_max was reached), the state at the last converged lam).
 
-    ``solve(prob, x)`` solves one point (default: pseudo-time stepping of
-    :func:`fvsolver.solvers.full.continuation.solve_level` on the whole domain, tolerance
-    1e-8). A reference for the fold that pseudo-arclength continuation locates: the fold
-    lies between the two values returned (at fixed eps when ``make`` is the Fr family)."""
+    ``solve(prob, x)`` solves one point, raising SolverError when it fails (default:
+    Newton's method on the whole domain, the Jacobian refreshed each step, max |R| <= 1e-8
+    in at most 12 steps). A reference for the fold that pseudo-arclength continuation
+    locates: the fold lies between the two values returned (at fixed eps when ``make`` is
+    the Fr family). (Pseudo-time solves stall short of a fold, where the Jacobian is nearly
+    singular: on 16x4 from Fr = 3.4525, 7e-4 below it; Newton gets within 1e-5.)"""
     from fvsolver.errors import SolverError
-    from fvsolver.solvers.full.continuation import solve_level
+    from fvsolver.solvers.full.arclength import newton
 
     if solve is None:
         def solve(prob, x):
-            return solve_level(prob, x, False, tol=1e-8, max_iter=200).x
+            y = newton(prob, x, 1e-8)
+            if y is None:
+                raise SolverError(f"Newton's method did not converge at {prob.froude:.6g}")
+            return y
     lam, x, failed, h = lam0, x0, None, step
     while h >= resolution:
         nxt = min(lam + h, lam_max)
