@@ -153,9 +153,11 @@ def solve_continued(make, target: tuple, x0, half, easy_start, record, stage=Non
     another point (a coarser grid's, a checkpoint's), solved there first; when there is none
     or it fails, and ``from_scratch``, the easy end (min(eps, CONTINUATION_EPS), 0, flux
     control), started from the asymptotic solution there (the area, if controlled, from the
-    area of that first solution). ``record`` receives the (eps, Fr) points passed; ``stage``
-    (a Stage at the target) labels each solve. A leg that stalls tries pseudo-arclength
-    continuation from its last point (``arclength``, on the final grid): on the last leg,
+    area of that first solution); without ``from_scratch`` (a checkpoint) a start at another
+    point is continued at once, with no direct try at the target, and a start that fails
+    raises. ``record`` receives the (eps, Fr) points passed; ``stage`` (a Stage at the
+    target) labels each solve. With ``arclength`` (on the final grid) the first failed step
+    of a leg hands over to pseudo-arclength continuation (:func:`_walk`): on the last leg,
     in Fr at the target's eps, so a fold it locates is the fold of the case's eps. A path
     that ends raises SolverError saying where and why (:func:`_failure`); its solution is
     the last state reached, with its parameters in ``note`` and ``counts["point"]``, and a
