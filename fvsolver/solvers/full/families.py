@@ -42,3 +42,43 @@ def family(prob: FullProblem, parameter: str, half: bool = False):
         return hp
 
     return make
+
+
+def natural_limit(make, lam0: float, x0: np.ndarray, lam_max: float, step: float,
+                  resolution: float = 1e-4, solve=None) -> tuple[float, float | None, np.ndarray]:
+    """How far natural continuation in one parameter gets: from the steady state x0 of
+    make(lam0), steps of ``step`` towards lam_max, each solved from the previous state; after
+    the first failure the step is halved (from the last converged state) until it is below
+    ``resolution``. Returns (the last lam that converged, the nearest lam above it that did
+    not (None if lam_max was reached), the state at the last converged lam).
+
+    ``solve(prob, x)`` solves one point, raising SolverError when it fails (default:
+    Newton's method on the whole domain, the Jacobian refreshed each step, max |R| <= 1e-8
+    in at most 12 steps). A reference for the fold that pseudo-arclength continuation
+    locates: the fold lies between the two values returned (at fixed eps when ``make`` is
+    the Fr family). (Pseudo-time solves stall short of a fold, where the Jacobian is nearly
+    singular: on 16x4 from Fr = 3.4525, 7e-4 below it; Newton gets within 1e-5.)"""
+    from fvsolver.errors import SolverError
+    from fvsolver.solvers.full.arclength import newton
+
+    if solve is None:
+        def solve(prob, x):
+            y = newton(prob, x, 1e-8)
+            if y is None:
+                raise SolverError(f"Newton's method did not converge at {prob.froude:.6g}")
+            return y
+    lam, x, failed, h = lam0, x0, None, step
+    while h >= resolution:
+        nxt = min(lam + h, lam_max)
+        if failed is not None and nxt >= failed:
+            h /= 2
+            continue
+        try:
+            x = solve(make(nxt), x)
+            lam = nxt
+            if lam >= lam_max:
+                return lam, None, x
+        except SolverError:
+            failed = nxt
+            h /= 2
+    return lam, failed, x
