@@ -34,7 +34,7 @@ import scipy.sparse as sp
 
 from fvsolver.errors import SolverError
 from fvsolver.solvers.direct import factorize
-from fvsolver.solvers.full.diagnostics import singular_pair, smallest_singular_value
+from fvsolver.solvers.full.diagnostics import singular_pair
 from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.stability import lu_det_sign, whole
