@@ -42,10 +42,11 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     "grid": {
         "ny": Spec("int", 128, lo=1, lo_open=False, hi=MAX_NY, hi_open=False),
         "nsigma": Spec("int", 32, lo=2, lo_open=False, hi=MAX_NSIGMA, hi_open=False),
-        "clustering": Spec("float", 0.0, lo=0.0, hi=0.95, lo_open=False, hi_open=False,
+        "clustering": Spec("float", 0.7, lo=0.0, hi=0.95, lo_open=False, hi_open=False,
                            doc="strength a of the columns' clustering toward the contact "
                                "lines, xi = zeta - a sin(2 pi zeta)/(2 pi): the edge columns "
-                               "are (1 - a)/(1 + a) as wide as the central ones; 0 uniform"),
+                               "are (1 - a)/(1 + a) as wide as the central ones; 0 uniform; "
+                               "0.7 chosen by measurement (docs/edge.md section 5)"),
     },
     "solver": {
         "method": Spec("str", "full", choices=("full", "projection", "auto", "asymptotic",
