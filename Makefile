@@ -14,6 +14,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	# the optional PARDISO back-end (fvsolver[fast], MKL): tested where it installs
 	$(BIN)/python -m pip install --quiet 'pypardiso>=0.4.7' || echo "pypardiso unavailable: SuperLU only"
+	# the grain-scale side (fvsolver[dem]: LAMMPS + mpich): its tests skip where it fails
+	$(BIN)/python -m pip install --quiet 'lammps[mpi]>=2025.7.22.1' || echo "lammps unavailable: fvsolver dem writes scripts only"
 	touch $@
 
 run: $(STAMP)

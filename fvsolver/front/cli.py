@@ -1,4 +1,4 @@
-"""Command line: ``fvsolver run|asymptotic|compare|sweep|infer|check`` (interface.md)."""
+"""Command line: ``fvsolver run|asymptotic|compare|sweep|infer|check|dem`` (interface.md)."""
 
 from __future__ import annotations
 
@@ -83,6 +83,12 @@ def build_parser() -> argparse.ArgumentParser:
     from fvsolver.inference.command import add_arguments  # local: keeps `check` start-up light
 
     add_arguments(p)
+
+    p = sub.add_parser("dem", help="the case's grain-scale scene (LAMMPS): write, run, "
+                       "coarse-grain into dem.nc, fit laws", parents=common)
+    from fvsolver.dem.command import add_arguments as dem_arguments
+
+    dem_arguments(p)
     return parser
 
 
@@ -111,6 +117,10 @@ def _dispatch(args) -> int:
         from fvsolver.inference.command import main_infer
 
         return main_infer(args)
+    if args.command == "dem":
+        from fvsolver.dem.command import main_dem
+
+        return main_dem(args)
     if args.command == "sweep":
         from fvsolver.front.sweep import SweepError, sweep
 

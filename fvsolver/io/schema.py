@@ -103,6 +103,28 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     "output": {
         "figures": Spec("bool", True),
     },
+    # the grain-scale scene of `fvsolver dem` (fvsolver.dem; docs/dem.md); read only by it
+    "dem": {
+        "depth_grains": Spec("float", lo=1.0, doc="H/d (dimensionless cases only: a "
+                                                  "dimensional case has H and d)"),
+        "grain_diameter_m": Spec("float", 0.8e-3, lo=0.0, doc="d (dimensionless cases)"),
+        "particle_density_kg_m3": Spec("float", 2650.0, lo=0.0,
+                                       doc="rho_p (dimensionless cases)"),
+        "volume_fraction": Spec("float", 0.55, lo=0.0, hi=0.74,
+                                doc="phi of the fill and of the scales (dimensionless cases)"),
+        "stiffness_N_m": Spec("float", lo=0.0, doc="k_n; default: rigidity * P d"),
+        "rigidity": Spec("float", 1e4, lo=1e4, lo_open=False,
+                         doc="k_n / (P d), P = phi rho_p g h_max cos(theta); >= 1e4 (rigid "
+                             "grains)"),
+        "restitution": Spec("float", 0.24, lo=0.0, hi=1.0),
+        "friction": Spec("float", 0.4, lo=0.0, lo_open=False, doc="mu_p"),
+        "tangential_damping": Spec("float", 0.5, lo=0.0, lo_open=False,
+                                   doc="gamma_t / gamma_n"),
+        "periodic_length": Spec("float", 20.0, lo=2.0, lo_open=False, doc="in d"),
+        "duration_s": Spec("float", 25.0, lo=0.0),
+        "output_interval_s": Spec("float", 0.012, lo=0.0),
+        "seed": Spec("int", 2024, lo=1, lo_open=False, hi=2**31 - 1, hi_open=False),
+    },
 }
 TOP_LEVEL = {"title": Spec("str", "")}
 SECTIONS = (*SCHEMA, "rheology")

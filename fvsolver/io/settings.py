@@ -113,10 +113,30 @@ class OutputTable:
     figures: bool
 
 
+@dataclass(frozen=True)
+class DemTable:
+    """``[dem]``: the grain-scale scene of ``fvsolver dem`` (the keys given; the defaults
+    are filled in by :func:`fvsolver.dem.scene.dem_settings`)."""
+
+    depth_grains: float | None = None
+    grain_diameter_m: float | None = None
+    particle_density_kg_m3: float | None = None
+    volume_fraction: float | None = None
+    stiffness_N_m: float | None = None
+    rigidity: float | None = None
+    restitution: float | None = None
+    friction: float | None = None
+    tangential_damping: float | None = None
+    periodic_length: float | None = None
+    duration_s: float | None = None
+    output_interval_s: float | None = None
+    seed: int | None = None
+
+
 #: the settings class of each table, in the order of case.resolved.toml
 TABLES: dict[str, type] = {"channel": ChannelTable, "flow": FlowTable, "grid": GridTable,
                            "solver": SolverTable, "output": OutputTable,
-                           "rheology": RheologyTable}
+                           "rheology": RheologyTable, "dem": DemTable}
 
 
 @dataclass(frozen=True)
@@ -130,13 +150,14 @@ class CaseSettings:
     solver: SolverTable
     output: OutputTable
     rheology: RheologyTable
+    dem: DemTable = DemTable()
 
     @classmethod
     def from_resolved(cls, resolved: Mapping[str, Any]) -> CaseSettings:
         """From the validated, resolved dict (:func:`fvsolver.io.case.load_case` makes it)."""
         tables = {}
         for name, kind in TABLES.items():
-            table = dict(resolved[name])
+            table = dict(resolved.get(name, {}))
             if name == "channel" and "coefficients" in table:
                 table["coefficients"] = tuple(table["coefficients"])
             if name == "rheology":
@@ -149,4 +170,6 @@ class CaseSettings:
         out: dict[str, Any] = {"title": self.title}
         for name in TABLES:
             out[name] = _table(getattr(self, name))
+        if not out["dem"]:  # a case without [dem]: its resolved dict is unchanged
+            del out["dem"]
         return out

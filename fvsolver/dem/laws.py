@@ -1,0 +1,115 @@
+"""Laws from grains: mu1(I), N1(I), N2(I) fitted to the coarse-grained cells of dem.nc, in
+the package's law forms, with uncertainties, written as a ``[rheology]`` table.
+
+Each form allowed for a coefficient (fvsolver.model.rheology.ALLOWED_LAWS, Barker-Gray left
+out) is fitted by weighted least squares (weights 1 / se^2 where the snapshots give a
+standard error, else equal), its parameters' standard errors from the covariance scaled by
+the reduced chi^2; the form with the lowest AIC (chi^2 + 2 k) among those that fit and
+build a valid law is written. The cells used: at least 3 kernel widths from the bed and the
+surface, with p > 0 (the fit's cells; the shallow edges are left out).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import OptimizeWarning, curve_fit
+
+from fvsolver.errors import InputError
+from fvsolver.io.atomic import atomic_path
+from fvsolver.io.toml_writer import toml_value
+from fvsolver.model.rheology import LAW_PARAMETERS, make_law
+
+FORMS = {"mu1": ("constant", "linear", "jop", "saturating"),
+         "N1": ("constant", "linear", "saturating"),
+         "N2": ("constant", "linear", "saturating")}
+
+
+def _model(name):
+    return {
+        "constant": lambda i, v: np.full_like(i, v),
+        "linear": lambda i, a, b: a + b * i,
+        "jop": lambda i, ms, m2, i0: ms + (m2 - ms) * i / (i0 + i),
+        "saturating": lambda i, a, b, s: a + b * i / (1 + i / s),
+    }[name]
+
+
+def _start(name, i, y):
+    if name == "constant":
+        return [float(np.mean(y))]
+    a, b = np.polyfit(i, y, 1)[::-1] if np.ptp(i) > 0 else (float(np.mean(y)), 0.0)
+    if name == "linear":
+        return [a, b]
+    if name == "jop":
+        return [max(float(np.min(y)) * 0.9, 1e-3), float(np.max(y)) * 1.5 + 1e-3,
+                max(float(np.median(i)), 1e-3)]
+    return [a, b, max(float(np.max(i)), 1e-3)]
+
+
+def fit_one(coefficient: str, i, y, se=None) -> list[dict]:
+    """Every form's fit: dicts with law, params, errors, chi2, aic (sorted by aic)."""
+    fits = []
+    sigma = se if se is not None and np.all(se > 0) else None
+    for name in FORMS[coefficient]:
+        k = len(LAW_PARAMETERS[name])
+        if i.size <= k:
+            continue
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", OptimizeWarning)
+                p, cov = curve_fit(_model(name), i, y, p0=_start(name, i, y), sigma=sigma,
+                                   absolute_sigma=False, maxfev=20000)
+            params = dict(zip(LAW_PARAMETERS[name], map(float, p), strict=True))
+            make_law({"law": name, **params}, coefficient)
+        except (RuntimeError, ValueError, InputError):
+            continue
+        resid = (y - _model(name)(i, *p)) / (sigma if sigma is not None else 1.0)
+        chi2 = float(np.sum(resid**2))
+        err = np.sqrt(np.clip(np.diag(cov), 0, None)) if np.all(np.isfinite(cov)) else \
+            np.full(k, math.inf)
+        fits.append({"law": name, "params": params,
+                     "errors": dict(zip(LAW_PARAMETERS[name], map(float, err), strict=True)),
+                     "chi2": chi2, "aic": chi2 + 2 * k, "n": int(i.size)})
+    if not fits:
+        raise InputError(f"no law fits the DEM's {coefficient}(I) ({i.size} cells)",
+                         key="--coarse-grain")
+    return sorted(fits, key=lambda f: f["aic"])
+
+
+def fit_laws(fields: dict, cells: np.ndarray) -> dict[str, list[dict]]:
+    """The fits of mu1, N1, N2 against I over ``cells`` (boolean (sigma, xi) array)."""
+    i = fields["inertial_number"][cells]
+    if i.size < 2:
+        raise InputError(f"{i.size} usable cells: too few to fit laws (a deeper flow, or a "
+                         "narrower kernel)", key="--coarse-grain")
+    out = {}
+    for name in ("mu1", "N1", "N2"):
+        se = fields.get(name + "_se")
+        out[name] = fit_one(name, i, fields[name][cells],
+                            None if se is None else se[cells])
+    return out
+
+
+def write_rheology(path: Path, fits: dict, source: str) -> Path:
+    """The best fit of each coefficient as a ``[rheology]`` table (TOML), every fit and the
+    uncertainties in comments."""
+    lines = [f"# laws fitted to the coarse-grained DEM of {source} (fvsolver dem)",
+             "# paste into a case.toml; one standard error of each parameter in the comments",
+             "[rheology]"]
+    for name, rows in fits.items():
+        best = rows[0]
+        table = {"law": best["law"], **best["params"]}
+        errs = ", ".join(f"{k} +- {v:.3g}" for k, v in best["errors"].items())
+        lines.append(f"# {name}: {best['law']} over {best['n']} cells ({errs}; chi2 = "
+                     f"{best['chi2']:.4g}, AIC = {best['aic']:.4g})")
+        for other in rows[1:]:
+            lines.append(f"#   also {other['law']}: " + ", ".join(
+                f"{k} = {v:.4g}" for k, v in other["params"].items())
+                + f" (AIC = {other['aic']:.4g})")
+        lines.append(f"{name} = {toml_value(table)}")
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+    return path

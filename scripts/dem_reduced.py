@@ -1,0 +1,83 @@
+"""The reduced DEM scene (cases/dem-reduced): run it through ``fvsolver dem --run``,
+coarse-grain the dumps after the settling time, fit the laws, and print what docs/dem.md
+reports (the kinetic energy series, the step rate, the surface ratio against the
+asymptotic one, the fitted laws).
+
+    python scripts/dem_reduced.py [--duration S] [--settle S] [--out DIR] [--skip-run]
+
+``--duration`` shortens the run (the case asks 5 s of flow: about 3 h on one core);
+``--settle`` drops the dumps before that time from the averages; ``--skip-run``
+coarse-grains the dumps an earlier (perhaps interrupted) run left in OUT/dem/dump.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE = ROOT / "cases" / "dem-reduced"
+
+
+def kinetic_energy(log: Path) -> list[tuple[int, float]]:
+    """(step, kinetic energy of the flowing grains, J) from LAMMPS's thermo lines."""
+    rows = []
+    for line in log.read_text().splitlines():
+        m = re.match(r"^\s+(\d+)\s+(\d+)\s+([-+0-9.eE]+)\s*$", line)
+        if m:
+            rows.append((int(m.group(1)), float(m.group(3))))
+    return rows
+
+
+def main(argv=None) -> int:
+    from fvsolver.front.cli import main as fvsolver
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--duration", type=float, help="seconds of flow (default: the case's)")
+    p.add_argument("--settle", type=float, default=0.5, help="seconds dropped (default 0.5)")
+    p.add_argument("--out", default=str(CASE / "output"))
+    p.add_argument("--ranks", type=int, default=1)
+    p.add_argument("--skip-run", action="store_true")
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    sets = ["--set", f"dem.duration_s={args.duration}"] if args.duration else []
+    if not args.skip_run:
+        rc = fvsolver(["dem", str(CASE), "--out", str(out), "--run", "--ranks",
+                       str(args.ranks), *sets])
+        if rc:
+            return rc
+    record = json.loads((out / "dem" / "dem_run.json").read_text())
+    dt = record["dt_s"]
+    dumps = sorted((out / "dem" / "dump").glob("dump.*.txt"),
+                   key=lambda q: int(q.name.split(".")[1]))
+    kept = [q for q in dumps if int(q.name.split(".")[1]) * dt >= args.settle]
+    print(f"{len(dumps)} dumps, {len(kept)} after t = {args.settle} s")
+    for step, ke in kinetic_energy(out / "dem" / "log.lammps"):
+        print(f"t = {step * dt:8.4f} s  KE = {ke:.6g} J")
+    if len(kept) < 2:
+        print("fewer than 2 dumps after the settling time: nothing to coarse-grain")
+        return 1
+    rc = fvsolver(["dem", str(CASE), "--out", str(out), *sets, "--coarse-grain",
+                   *map(str, kept)])
+    if rc:
+        return rc
+    from fvsolver.io import netcdf
+    from fvsolver.io.case import load_case
+
+    data, attrs = netcdf.read(out / "dem.nc")
+    case = load_case(CASE)
+    print(f"surface ratio: DEM fit {attrs['surface_ratio_fit']:.4g}, asymptotic "
+          f"{case.rheology.surface_ratio(case.steady.I0):.4g}")
+    print(f"width {attrs['width']:.4g} W (contact lines {attrs['y_left']:.4g}, "
+          f"{attrs['y_right']:.4g}), phi_bulk {attrs['phi_bulk']:.4g}")
+    mid = data["u"].shape[0] // 2
+    print(f"u at mid-depth: {' '.join(f'{v:.3g}' for v in data['u'][mid])}")
+    print((out / "rheology-dem.toml").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
