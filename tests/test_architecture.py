@@ -18,7 +18,7 @@ LAYERS = [
     {"asymptotic"},
     {"solvers"},
     {"io"},
-    {"inference"},
+    {"inference", "dem"},
     {"front"},
     {"api", "__main__"},
     {""},  # the package root: re-exports the API

@@ -16,7 +16,6 @@ standard error std / sqrt(n) over them (snapshots taken as independent).
 from __future__ import annotations
 
 import logging
-import math
 from pathlib import Path
 
 import numpy as np
@@ -50,11 +49,9 @@ def _register_names() -> None:
     for name, long in NAMES.items():
         netcdf.VARIABLES.setdefault(name, (long, ""))
     for name in FIELDS:
-        long = netcdf.VARIABLES.get(name, (name, ""))[0]
         netcdf.VARIABLES.setdefault(name + "_se", (
             f"standard error of {name} over the snapshots",
             "std / sqrt(n_snapshots), the snapshots taken as independent"))
-        del long
 
 
 def bed(scene: Scene, y):
@@ -198,4 +195,4 @@ def valid_cells(result: dict, scene: Scene, width: float, min_depth: float = 3.0
     return far & (result["fields"]["p"] > 0) & np.isfinite(result["fields"]["mu1"])
 
 
-__all__ = ["coarse_grain", "write_dem_nc", "valid_cells", "bed", "math"]
+__all__ = ["coarse_grain", "write_dem_nc", "valid_cells", "bed"]

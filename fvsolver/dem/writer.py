@@ -169,4 +169,5 @@ thermo {max(1, scene.dump_every)}
 thermo_modify lost error
 dump grains all custom {scene.dump_every} {DUMP_DIR}/dump.*.txt {DUMP_COLUMNS}
 dump_modify grains sort id
+restart {scene.dump_every} restart.a restart.b
 """

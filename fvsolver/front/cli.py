@@ -86,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("dem", help="the case's grain-scale scene (LAMMPS): write, run, "
                        "coarse-grain into dem.nc, fit laws", parents=common)
-    from fvsolver.dem.command import add_arguments as dem_arguments
+    from fvsolver.front.dem import add_arguments as dem_arguments
 
     dem_arguments(p)
     return parser
@@ -118,7 +118,7 @@ def _dispatch(args) -> int:
 
         return main_infer(args)
     if args.command == "dem":
-        from fvsolver.dem.command import main_dem
+        from fvsolver.front.dem import main_dem
 
         return main_dem(args)
     if args.command == "sweep":

@@ -1,5 +1,5 @@
-"""``fvsolver dem``: write (and run) a case's LAMMPS scene, or coarse-grain its dumps into
-``dem.nc`` and fit laws to them (docs/dem.md)."""
+"""``fvsolver dem`` (fvsolver.dem): write (and run) a case's LAMMPS scene, or coarse-grain
+its dumps into ``dem.nc`` and fit laws to them (docs/dem.md)."""
 
 from __future__ import annotations
 
@@ -81,6 +81,9 @@ def _scene(case, scene, folder: Path, args) -> int:
               "n_base": info["n_base"], "dt_s": scene.dt, "t_R_s": scene.t_R,
               "steps": scene.steps, "dump_every": scene.dump_every, "k_n_N_m": scene.k_n,
               "rigidity": scene.rigid_statement(), "ran": False}
+    with atomic_path(folder / "dem_run.json") as tmp:  # a run stopped early leaves this one
+        tmp.write_text(json.dumps(dict(record, ran="started" if args.run else False),
+                                  indent=1) + "\n")
     if args.run:
         run = run_scene(folder, scene.steps, args.ranks)
         record.update(ran=True, run_command=run["command"], ranks=run["ranks"],
@@ -105,7 +108,7 @@ def _coarse(case, scene, out: Path, args) -> int:
              f"{snaps[-1].step}), Gaussian kernel of width {width / scene.d:.3g} d")
     result, attrs = coarse_grain(snaps, scene, case.ny, case.nsigma, width)
     base = case_attributes(case, "dem")
-    base["history"] = base["history"].replace(" dem ", " dem ", 1) + " --coarse-grain ..."
+    base["history"] += f" --coarse-grain ({len(args.coarse_grain)} dump files)"
     base.update(attrs)
     path = write_dem_nc(out / "dem.nc", result, base)
     log.info(f"wrote {path} (surface ratio fit {attrs['surface_ratio_fit']:.4g}, "
