@@ -76,7 +76,47 @@ def main(argv=None) -> int:
     mid = data["u"].shape[0] // 2
     print(f"u at mid-depth: {' '.join(f'{v:.3g}' for v in data['u'][mid])}")
     print((out / "rheology-dem.toml").read_text())
+    import tomllib
+
+    from fvsolver.dem.compare import against_asymptotic
+    from fvsolver.errors import InputError, PhysicsError
+    from fvsolver.model.rheology import make_rheology
+
+    for label, laws in (("the case's laws", None), ("the laws fitted to the DEM", "fit")):
+        try:
+            if laws == "fit":
+                table = tomllib.loads((out / "rheology-dem.toml").read_text())["rheology"]
+                laws = make_rheology(table)
+            cmp = against_asymptotic(case, data, laws)
+        except (InputError, PhysicsError) as exc:
+            print(f"against the asymptotic solution with {label}: none ({exc})")
+            continue
+        print(f"against the asymptotic solution with {label}: " + ", ".join(
+            f"{k} = {v:.4g}" for k, v in cmp.items()))
+    figure(data, out / "figures" / "dem_fields.png")
     return 0
+
+
+def figure(data: dict, path: Path) -> Path:
+    """The coarse-grained fields on the section (the paper's figure 5 and 6a, c, e, g)."""
+    from fvsolver.io.figures import pyplot
+
+    plt = pyplot()
+    y = data["y"][None, :] * (0 * data["sigma"][:, None] + 1)
+    z = data["z"]
+    names = ("phi", "u", "v", "w", "p", "inertial_number", "mu1", "N1", "N2")
+    fig, axes = plt.subplots(3, 3, figsize=(12, 7), sharex=True, sharey=True)
+    for ax, name in zip(axes.ravel(), names):
+        im = ax.pcolormesh(y, z, data[name], shading="nearest")
+        ax.plot(data["y"], data["s"], "r-", lw=1)
+        ax.plot(data["y"], data["b"], color="brown", lw=1)
+        ax.set_title(name)
+        fig.colorbar(im, ax=ax)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+    return path
 
 
 if __name__ == "__main__":

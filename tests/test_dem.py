@@ -220,6 +220,23 @@ def test_law_fit_recovers_a_jop_law_and_check_accepts_the_table(tmp_path, rng):
                  "--set", "flow.theta_deg=25.0"]) == 0
 
 
+def test_comparison_of_the_asymptotic_solution_with_itself(tmp_path):
+    """Fields on the same (xi, sigma) layout: the RMS differences of the model against its
+    own fields vanish and the fitted surface ratio is r (4.33)."""
+    from fvsolver.asymptotic.solution import solve_asymptotic
+    from fvsolver.dem.compare import against_asymptotic
+
+    case = load_case(make_case(tmp_path))
+    sol = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
+    grid, f = sol.fields(case.ny, case.nsigma)
+    cmp = against_asymptotic(case, {**f, "b": grid.b, "s": grid.s})
+    assert all(cmp[f"rms_{n}"] == 0.0 for n in "uvwp")
+    assert cmp["rms_u_model"] > 0.1
+    assert cmp["dem_surface_ratio"] == pytest.approx(cmp["model_surface_ratio"], abs=1e-12)
+    assert cmp["model_surface_ratio"] == pytest.approx(5 * -0.1 / (5 * -0.1 + 4 * (
+        1 + (0.1 + 0.1) / 3)), rel=1e-12)
+
+
 def test_run_without_lammps_is_a_clear_exit_2(tmp_path, monkeypatch, capsys):
     import sys
 

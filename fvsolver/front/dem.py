@@ -99,6 +99,7 @@ def _scene(case, scene, folder: Path, args) -> int:
 
 def _coarse(case, scene, out: Path, args) -> int:
     from fvsolver.dem.coarse import read_dumps
+    from fvsolver.dem.compare import against_asymptotic
     from fvsolver.dem.fields import coarse_grain, valid_cells, write_dem_nc
     from fvsolver.dem.laws import fit_laws, write_rheology
 
@@ -110,6 +111,13 @@ def _coarse(case, scene, out: Path, args) -> int:
     base = case_attributes(case, "dem")
     base["history"] += f" --coarse-grain ({len(args.coarse_grain)} dump files)"
     base.update(attrs)
+    arrays = {**result["fields"], "b": result["grid"]["b"], "s": result["grid"]["s"]}
+    cmp = against_asymptotic(case, arrays)
+    base.update({f"case_laws_{k}": v for k, v in cmp.items()})
+    log.info(f"dem: against the case's asymptotic solution: surface ratio DEM "
+             f"{cmp['dem_surface_ratio']:.4g}, model {cmp['model_surface_ratio']:.4g}; RMS "
+             + ", ".join(f"{n} {cmp['rms_' + n]:.3g} (of {cmp['rms_' + n + '_model']:.3g})"
+                         for n in "uvwp"))
     path = write_dem_nc(out / "dem.nc", result, base)
     log.info(f"wrote {path} (surface ratio fit {attrs['surface_ratio_fit']:.4g}, "
              f"phi_bulk {attrs['phi_bulk']:.4g})")
