@@ -55,8 +55,10 @@ def main(argv=None) -> int:
                    key=lambda q: int(q.name.split(".")[1]))
     kept = [q for q in dumps if int(q.name.split(".")[1]) * dt >= args.settle]
     print(f"{len(dumps)} dumps, {len(kept)} after t = {args.settle} s")
-    for step, ke in kinetic_energy(out / "dem" / "log.lammps"):
-        print(f"t = {step * dt:8.4f} s  KE = {ke:.6g} J")
+    every = record["dump_every"]
+    series = dict(kinetic_energy(out / "dem" / "log.lammps"))  # chunks repeat their ends
+    for step in sorted(k for k in series if k % every == 0):
+        print(f"t = {step * dt:8.4f} s  KE = {series[step]:.6g} J")
     if len(kept) < 2:
         print("fewer than 2 dumps after the settling time: nothing to coarse-grain")
         return 1

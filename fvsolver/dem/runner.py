@@ -81,7 +81,8 @@ def run_scene(folder: Path, steps: int, ranks: int = 1) -> dict:
             raise InputError(f"{command} failed (exit {proc.returncode}); see "
                              f"{folder / 'log.lammps'}", key="--ranks")
         rate = steps / max(time.perf_counter() - t0, 1e-9)
-    return {"command": command, "steps": steps, "ranks": ranks, "steps_per_s": rate}
+    return {"command": command, "steps": steps, "ranks": ranks, "steps_per_s": rate,
+            "rate_includes_start_up": ranks > 1}
 
 
 def _run_here(folder: Path, steps: int, report: bool = True) -> float:
@@ -105,7 +106,8 @@ def _run_here(folder: Path, steps: int, report: bool = True) -> float:
                 eta = (steps - done) / rate
                 log.info(f"dem: step {done}/{steps} ({100 * done / steps:.0f} %), "
                          f"{rate:.4g} steps/s, ETA {_clock(eta)}")
-            chunk = int(max(10, min(rate * 5.0, 1e6)))  # about 5 s a chunk
+            every = 5.0 if time.perf_counter() - t0 < 60 else 30.0  # seconds a report
+            chunk = int(max(10, min(rate * every, 1e7)))
         return steps / max(time.perf_counter() - t0, 1e-9)
     finally:
         lmp.close()

@@ -88,6 +88,7 @@ def _scene(case, scene, folder: Path, args) -> int:
         run = run_scene(folder, scene.steps, args.ranks)
         record.update(ran=True, run_command=run["command"], ranks=run["ranks"],
                       steps_per_s=run["steps_per_s"],
+                      rate_includes_start_up=run["rate_includes_start_up"],
                       grain_steps_per_s=run["steps_per_s"] * (info["n_flow"] + info["n_base"]))
         log.info(f"dem: ran {scene.steps} steps at {run['steps_per_s']:.4g} steps/s "
                  f"({run['command']}); dumps in {folder}/dump")
