@@ -75,6 +75,22 @@ def main(argv=None) -> int:
           f"{case.rheology.surface_ratio(case.steady.I0):.4g}")
     print(f"width {attrs['width']:.4g} W (contact lines {attrs['y_left']:.4g}, "
           f"{attrs['y_right']:.4g}), phi_bulk {attrs['phi_bulk']:.4g}")
+    # momentum balance: in a shallow steady flow -sigma_zz(z) = int_z^s rho g cos(theta) dz,
+    # in units of P: int_z^s phi / phi_case dz (z in H), column by column
+    import numpy as np
+
+    phi_case = attrs["P_Pa"] / (attrs["particle_density_kg_m3"] * 9.81 * attrs["H_m"]
+                                * np.cos(np.radians(attrs["theta_deg"])))
+    z, phi = data["z"], data["phi"]
+    dz = np.diff(z, axis=0)
+    mid_phi = 0.5 * (phi[1:] + phi[:-1]) / phi_case
+    above = np.concatenate([np.cumsum((mid_phi * dz)[::-1], axis=0)[::-1],
+                            np.zeros((1, z.shape[1]))]) + phi[-1] / phi_case * (data["s"] - z[-1])
+    c = z.shape[1] // 2
+    for k in range(0, z.shape[0], max(1, z.shape[0] // 4)):
+        print(f"centre column, sigma = {data['sigma'][k]:.3g}: -sigma_zz = "
+              f"{-data['sigma_zz'][k, c]:.4g} +- {data['sigma_zz_se'][k, c]:.2g}, weight above "
+              f"{above[k, c]:.4g}")
     mid = data["u"].shape[0] // 2
     print(f"u at mid-depth: {' '.join(f'{v:.3g}' for v in data['u'][mid])}")
     print((out / "rheology-dem.toml").read_text())

@@ -4,8 +4,9 @@ the package's law forms, with uncertainties, written as a ``[rheology]`` table.
 Each form allowed for a coefficient (fvsolver.model.rheology.ALLOWED_LAWS, Barker-Gray left
 out) is fitted by weighted least squares (weights 1 / se^2 where the snapshots give a
 standard error, else equal), its parameters' standard errors from the covariance scaled by
-the reduced chi^2; the form with the lowest AIC (chi^2 + 2 k) among those that fit and
-build a valid law is written. The cells used: at least 3 kernel widths from the bed and the
+the reduced chi^2; a form with a parameter whose standard error exceeds its value is
+dropped (the cells do not determine it), and the form with the lowest AIC (chi^2 + 2 k)
+among those left that build a valid law is written. The cells used: at least 3 kernel widths from the bed and the
 surface, with p > 0 (the fit's cells; the shallow edges are left out).
 """
 
@@ -70,6 +71,8 @@ def fit_one(coefficient: str, i, y, se=None) -> list[dict]:
         chi2 = float(np.sum(resid**2))
         err = np.sqrt(np.clip(np.diag(cov), 0, None)) if np.all(np.isfinite(cov)) else \
             np.full(k, math.inf)
+        if name != "constant" and not all(np.abs(err) < np.abs(p)):
+            continue  # a parameter the cells do not determine: a simpler form says as much
         fits.append({"law": name, "params": params,
                      "errors": dict(zip(LAW_PARAMETERS[name], map(float, err), strict=True)),
                      "chi2": chi2, "aic": chi2 + 2 * k, "n": int(i.size)})
