@@ -301,3 +301,26 @@ def test_smoke_dem_nc_passes_the_cf_checker(smoke):
     failed = [(r.weight, r.name, r.msgs) for r in groups
               if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
     assert not [f for f in failed if f[0] >= 3], failed
+
+
+def test_compare_with_a_dem_nc_beside(tmp_path):
+    """`compare` writes dem_difference.nc when dem.nc is in the output folder; a dem.nc that
+    holds the asymptotic fields differs from the asymptotic solution by nothing."""
+    from fvsolver.asymptotic.solution import solve_asymptotic
+
+    case_dir = make_case(tmp_path)
+    case = load_case(case_dir, ["grid.ny=8", "grid.nsigma=4"])
+    sol = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
+    grid, f = sol.fields(8, 4)
+    out = tmp_path / "out"
+    out.mkdir()
+    netcdf.write_fields(out / "dem.nc", grid.y, grid.sigma, grid.b, grid.s,
+                        {k: f[k] for k in "uvwp"}, {"width": sol.width, "n_snapshots": 1})
+    assert main(["compare", str(case_dir), "--set", "grid.ny=8", "--set", "grid.nsigma=4",
+                 "--out", str(out), "--quiet", "--set", "output.figures=false"]) == 0
+    data, attrs = netcdf.read(out / "dem_difference.nc")
+    assert np.all(data["u_dem_minus_asymptotic"] == 0.0)
+    assert attrs["rms_relative_difference_u_dem_asymptotic"] == 0.0
+    full, _ = netcdf.read(out / "solution.nc")
+    assert np.allclose(data["u_dem_minus_full"], f["u"] - full["u"], rtol=0, atol=1e-12)
+    assert attrs["rms_relative_difference_u_dem_full"] > 0

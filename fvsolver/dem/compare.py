@@ -28,3 +28,40 @@ def against_asymptotic(case, dem: dict, rheology=None) -> dict[str, float]:
         out[f"rms_{name}"] = float(np.sqrt(np.mean(diff**2)))
         out[f"rms_{name}_model"] = float(np.sqrt(np.mean(model**2)))
     return out
+
+
+def write_dem_differences(dem_path, path, grid, full_fields: dict, asym, attrs: dict):
+    """``fvsolver compare`` with a ``dem.nc`` beside: DEM minus full and DEM minus
+    asymptotic at equal (xi, sigma), on the DEM's grid (``dem_difference.nc``); None (and a
+    warning) when the grids differ."""
+    import logging
+
+    from fvsolver.io import netcdf
+
+    log = logging.getLogger("fvsolver")
+    dem, dattrs = netcdf.read(dem_path)
+    if dem["u"].shape != full_fields["u"].shape:
+        log.warning(f"warning: {dem_path} is on a {dem['u'].shape} (sigma, xi) grid, the "
+                    f"solution on {full_fields['u'].shape}: no DEM comparison")
+        return None
+    ny = dem["u"].shape[1]
+    xi = (np.arange(ny) + 0.5) / ny
+    _, fa = asym.fields_at(asym.grid_at(asym.y_left + asym.width * xi, grid.sigma))
+    diff, out = {}, dict(attrs)
+    for ref_name, ref in (("full", full_fields), ("asymptotic", fa)):
+        for k in ("u", "v", "w", "p"):
+            d = dem[k] - ref[k]
+            diff[f"{k}_dem_minus_{ref_name}"] = d
+            norm = float(np.sqrt(np.mean(ref[k] ** 2)))
+            if norm > 0:
+                out[f"rms_relative_difference_{k}_dem_{ref_name}"] = float(
+                    np.sqrt(np.mean(d**2))) / norm
+    out["dem_surface_ratio_fit"] = float(np.polyfit(dem["b"], dem["s"], 1)[0])
+    out["dem_width"] = float(dattrs.get("width", np.nan))
+    out["dem_n_snapshots"] = int(dattrs.get("n_snapshots", 0))
+    out["comment"] = ("DEM (dem.nc) minus the full and the asymptotic solutions at equal "
+                      "(xi, sigma), on the DEM's own grid")
+    for k, v in out.items():
+        if k.startswith("rms_relative_difference_") and "_dem_" in k:
+            log.info(f"compare: {k} = {v:.4g}")
+    return netcdf.write_fields(path, dem["y"], dem["sigma"], dem["b"], dem["s"], diff, out)

@@ -6,8 +6,8 @@ out) is fitted by weighted least squares (weights 1 / se^2 where the snapshots g
 standard error, else equal), its parameters' standard errors from the covariance scaled by
 the reduced chi^2; a form with a parameter whose standard error exceeds its value is
 dropped (the cells do not determine it), and the form with the lowest AIC (chi^2 + 2 k)
-among those left that build a valid law is written. The cells used: at least 3 kernel widths from the bed and the
-surface, with p > 0 (the fit's cells; the shallow edges are left out).
+among those left that build a valid law is written. The cells used: at least 3 kernel
+widths from the bed and the surface, with p > 0 (the shallow edges are left out).
 """
 
 from __future__ import annotations

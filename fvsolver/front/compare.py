@@ -62,3 +62,10 @@ def run_compare(case: Case, out: Path, figures: bool | None = None) -> None:
                  f"{attrs['surface_ratio']:.4f} (asymptotic); width {attrs['width']:.5f} vs "
                  f"{asym.width:.5f}")
     log.info(f"wrote {path}")
+    if (out / "dem.nc").is_file():  # the grains beside (fvsolver dem --coarse-grain)
+        from fvsolver.dem.compare import write_dem_differences
+
+        dem = write_dem_differences(out / "dem.nc", out / "dem_difference.nc", grid,
+                                    grid_fields, asym, attrs)
+        if dem is not None:
+            log.info(f"wrote {dem}")
