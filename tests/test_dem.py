@@ -287,9 +287,8 @@ def test_smoke_run_and_coarse_grain_through_lammps(smoke):
     assert (out / "rheology-dem.toml").is_file()
 
 
-@pytest.mark.slow
 def test_smoke_dem_nc_passes_the_cf_checker(smoke):
-    """No failed check of weight HIGH (slow: the checker takes ~40 s on dem.nc's 32
+    """No failed check of weight HIGH (the checker takes about 8 s on dem.nc's 32
     variables)."""
     cc = pytest.importorskip("compliance_checker.runner")
     suite = cc.CheckSuite()
