@@ -1,4 +1,4 @@
-"""Command line: ``fvsolver run|asymptotic|compare|sweep|infer|check|diff`` (interface.md)."""
+"""Command line: ``fvsolver run|asymptotic|compare|sweep|infer|check|diff|dem``."""
 
 from __future__ import annotations
 
@@ -91,6 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
     from fvsolver.front.diff import add_arguments as diff_arguments
 
     diff_arguments(p)
+
+    p = sub.add_parser("dem", help="the case's grain-scale scene (LAMMPS): write, run, "
+                       "coarse-grain into dem.nc, fit laws", parents=common)
+    from fvsolver.front.dem import add_arguments as dem_arguments
+
+    dem_arguments(p)
     return parser
 
 
@@ -129,6 +135,10 @@ def _dispatch(args) -> int:
         from fvsolver.inference.command import main_infer
 
         return main_infer(args)
+    if args.command == "dem":
+        from fvsolver.front.dem import main_dem
+
+        return main_dem(args)
     if args.command == "sweep":
         from fvsolver.front.sweep import SweepError, sweep
 

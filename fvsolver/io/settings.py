@@ -122,10 +122,30 @@ class OutputTable:
     transient_every: int = 10
 
 
+@dataclass(frozen=True)
+class DemTable:
+    """``[dem]``: the grain-scale scene of ``fvsolver dem`` (the keys given; the defaults
+    are filled in by :func:`fvsolver.dem.scene.dem_settings`)."""
+
+    depth_grains: float | None = None
+    grain_diameter_m: float | None = None
+    particle_density_kg_m3: float | None = None
+    volume_fraction: float | None = None
+    stiffness_N_m: float | None = None
+    rigidity: float | None = None
+    restitution: float | None = None
+    friction: float | None = None
+    tangential_damping: float | None = None
+    periodic_length: float | None = None
+    duration_s: float | None = None
+    output_interval_s: float | None = None
+    seed: int | None = None
+
+
 #: the settings class of each table, in the order of case.resolved.toml
 TABLES: dict[str, type] = {"channel": ChannelTable, "flow": FlowTable, "grid": GridTable,
                            "solver": SolverTable, "output": OutputTable,
-                           "rheology": RheologyTable}
+                           "rheology": RheologyTable, "dem": DemTable}
 
 
 @dataclass(frozen=True)
@@ -139,13 +159,14 @@ class CaseSettings:
     solver: SolverTable
     output: OutputTable
     rheology: RheologyTable
+    dem: DemTable = DemTable()
 
     @classmethod
     def from_resolved(cls, resolved: Mapping[str, Any]) -> CaseSettings:
         """From the validated, resolved dict (:func:`fvsolver.io.case.load_case` makes it)."""
         tables = {}
         for name, kind in TABLES.items():
-            table = dict(resolved[name])
+            table = dict(resolved.get(name, {}))
             if name == "channel":
                 tables[name] = ChannelTable.from_table(table)
                 continue
@@ -160,4 +181,6 @@ class CaseSettings:
         for name in TABLES:
             obj = getattr(self, name)
             out[name] = obj.parameters() if name == "channel" else _table(obj)
+        if not out["dem"]:  # a case without [dem]: its resolved dict is unchanged
+            del out["dem"]
         return out
