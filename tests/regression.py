@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "regression"
 
 #: the version of the discretisation behind each kind of reference (in the file names)
-VERSIONS = {"full": "v1", "multigrid": "v1", "asymptotic": "v1", "compare": "v1", "infer": "v1"}
+VERSIONS = {"full": "v2", "multigrid": "v2", "asymptotic": "v2", "compare": "v2", "infer": "v1"}
 
 #: every full solve of the set is converged to this max |residual| (the case's own tolerance
 #: is 1e-8): the references then hold the discrete solution to about 1e-10 (see TOLERANCES)
@@ -68,6 +68,9 @@ RUNS = (
     Run("measured-section-16x4", "run", "measured-section", _grid(16, 4), "whole"),
     # the flat bed: one exact column
     Run("flat-bagnold-1x16", "run", "flat-bagnold", ("grid.nsigma=16",), "column"),
+    # the DEM scenes' continuum (their [dem] tables do not change the continuum problem)
+    Run("dem-reduced-16x4", "run", "dem-reduced", _grid(16, 4), "half"),
+    Run("dem-paper-16x4", "run", "dem-paper", _grid(16, 4), "half"),
     Run("validity-barker-gray-16x4", "run", "validity-barker-gray", _grid(16, 4), "half"),
     Run("validity-lab-like-16x4", "run", "validity-lab-like", _grid(16, 4), "half"),
     Run("validity-steep-linear-16x4", "run", "validity-steep-linear", _grid(16, 4), "half"),
