@@ -255,11 +255,25 @@ def _clean_paths(path: Path, out: Path) -> None:
         return
     import netCDF4
 
-    with netCDF4.Dataset(path, "a") as ds:
-        for k in ds.ncattrs():
-            v = ds.getncattr(k)
-            if isinstance(v, str) and (str(out) in v or str(ROOT) in v):
-                ds.setncattr(k, v.replace(str(out), "OUT").replace(str(ROOT) + "/", ""))
+    def clean(v):
+        if isinstance(v, str):
+            return v.replace(str(out), "OUT").replace(str(ROOT) + "/", "").replace(
+                str(ROOT), ".")
+        return v
+
+    # a copy, not an edit in place: HDF5 keeps an overwritten attribute's old bytes
+    tmp = path.with_name(path.name + ".clean")
+    with netCDF4.Dataset(path) as src, netCDF4.Dataset(tmp, "w", format="NETCDF4") as dst:
+        dst.setncatts({k: clean(src.getncattr(k)) for k in src.ncattrs()})
+        for name, dim in src.dimensions.items():
+            dst.createDimension(name, None if dim.isunlimited() else len(dim))
+        for name, var in src.variables.items():
+            fill = var.getncattr("_FillValue") if "_FillValue" in var.ncattrs() else None
+            new = dst.createVariable(name, var.datatype, var.dimensions, fill_value=fill)
+            new.setncatts({k: clean(var.getncattr(k)) for k in var.ncattrs()
+                           if k != "_FillValue"})
+            new[...] = var[...]
+    tmp.replace(path)
 
 
 def _summary(res) -> str:

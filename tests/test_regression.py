@@ -102,8 +102,8 @@ def test_regenerating_diffs_against_the_old_references(made, tmp_path, monkeypat
             "within the tolerances") in out
     assert not (data / "infer-v1-synthetic-profiles.json").exists()
     assert (data / "infer-v2-synthetic-profiles.json").is_file()
-    assert "compare-v1-parabola-29deg-16x4.nc against compare-v1-parabola-29deg-16x4.nc: " \
-           "MOVED (1 quantities)" in out
+    name = R.reference_path("compare", run).name
+    assert f"{name} against {name}: MOVED (1 quantities)" in out
     assert "width_difference" in out and "EXCEEDED" in out
     assert "removed full-v1-a-case-no-run-makes-16x4.nc" in out
     assert R.compare("compare", run, R.reference_path("compare", run),
