@@ -19,16 +19,16 @@ def test_transient_run_to_t_end_then_resume_to_steady(tmp_path):
     assert not (out / "solution.nc").exists()  # not steady at t = 5
     with netCDF4.Dataset(out / "transient.nc") as ds:
         assert ds.Conventions == "CF-1.11"
-        assert ds.dimensions["time"].isunlimited()
-        t1 = np.array(ds["time"][:])
-        assert ds["time"].standard_name == "time" and ds["time"].axis == "T"
-        assert ds["u"].dimensions == ("time", "sigma", "xi")
+        assert ds.dimensions["t"].isunlimited()  # the time axis (dimensionless: not "time")
+        t1 = np.array(ds["t"][:])
+        assert ds["t"].cartesian_axis == "T" and ds["t"].units == "1"
+        assert ds["u"].dimensions == ("t", "sigma", "xi")
     assert t1[0] == 0.0 and t1[-1] == pytest.approx(5.0, rel=1e-12)
     assert np.all(np.diff(t1) > 0)
     rc = main(["run", "cases/parabola-29deg", *SETS, "--out", str(out), "--resume"])
     assert rc == 0
     with netCDF4.Dataset(out / "transient.nc") as ds:
-        t2 = np.array(ds["time"][:])
+        t2 = np.array(ds["t"][:])
         res = np.array(ds["residual"][:])
     assert np.array_equal(t2[: t1.size], t1) and t2[-1] > 5.0
     assert res[-1] <= 1e-8

@@ -52,7 +52,11 @@ class TransientFile:
 
     def add(self, t, x, dt):
         grid, flds = self.prob.fields(x)
-        self.records.append((t, x.copy(), dt, grid, flds, diagnostics(self.prob, x)))
+        rec = (t, x.copy(), dt, grid, flds, diagnostics(self.prob, x))
+        if self.records and self.records[-1][0] == t:  # the same instant: the newer state
+            self.records[-1] = rec
+        else:
+            self.records.append(rec)
 
     def write(self):
         recs = self.records
@@ -62,38 +66,39 @@ class TransientFile:
             ds.source = "fvsolver"
             for k, v in self.attrs.items():
                 ds.setncattr(k, netcdf._attr(v))
-            ds.createDimension("time", None)
+            ds.createDimension("t", None)
             ds.createDimension("sigma", n)
             ds.createDimension("xi", ny)
             ds.createDimension("unknown", self.prob.size)
-            v = ds.createVariable("time", "f8", ("time",))
-            v.standard_name, v.long_name, v.units, v.axis = "time", "time in units of H/U", \
-                "1", "T"
+            # the unlimited time axis is "t", dimensionless (units of H/U): CF asks a coordinate
+            # named "time" for a unit "<unit> since <epoch>"
+            v = ds.createVariable("t", "f8", ("t",))
+            v.long_name, v.units, v.cartesian_axis = "time t / (H/U)", "1", "T"
             v[:] = [r[0] for r in recs]
             v = ds.createVariable("xi", "f8", ("xi",))
-            v.long_name, v.units, v.axis = "wetted-width coordinate of the column centres", \
-                "1", "X"
+            # cartesian_axis, not axis: the CF checker reads an axis-X variable as a longitude
+            v.long_name, v.units, v.cartesian_axis = "wetted-width coordinate xi", "1", "X"
             v[:] = self.prob.xi_centres
             v = ds.createVariable("sigma", "f8", ("sigma",))
-            v.long_name, v.units, v.axis, v.positive = ("terrain-following coordinate "
-                                                        "(z - b)/(s - b)", "1", "Z", "up")
+            v.long_name, v.units, v.cartesian_axis, v.positive = (
+                "terrain-following coordinate sigma = (z - b)/(s - b)", "1", "Z", "up")
             v[:] = (np.arange(n) + 0.5) / n
             for name, long_name in (("y", "cross-stream position of the column centres, in "
                                      "units of W"), ("s", "free-surface height, in units of H"),
                                     ("b", "channel base height, in units of H")):
-                v = ds.createVariable(name, "f8", ("time", "xi"))
+                v = ds.createVariable(name, "f8", ("t", "xi"))
                 v.long_name, v.units = long_name, "1"
                 v[:] = np.array([getattr(r[3], name) for r in recs])
             for name in ("u", "v", "w", "p"):
-                v = ds.createVariable(name, "f8", ("time", "sigma", "xi"), zlib=True)
+                v = ds.createVariable(name, "f8", ("t", "sigma", "xi"), zlib=True)
                 v.long_name, v.units = netcdf.VARIABLES[name][0], "1"
                 v.coordinates = "y"
                 v[:] = np.array([r[4][name] for r in recs])
             for name, long_name in SERIES:
-                v = ds.createVariable(name, "f8", ("time",))
+                v = ds.createVariable(name, "f8", ("t",))
                 v.long_name, v.units = long_name, "1"
                 v[:] = [r[2] if name == "dt" else r[5][name] for r in recs]
-            v = ds.createVariable("state", "f8", ("time", "unknown"), zlib=True)
+            v = ds.createVariable("state", "f8", ("t", "unknown"), zlib=True)
             v.long_name = "the solver's state vector (u, v, w, p, s, y_l, y_r), for --resume"
             v.units = "1"
             v[:] = np.array([r[1] for r in recs])
@@ -108,10 +113,10 @@ def read_records(path: Path, prob) -> list:
         if "state" not in ds.variables or ds.dimensions["unknown"].size != prob.size:
             raise InputError(f"--resume: {path} holds no state of this grid's {prob.size} "
                              "unknowns", key="grid")
-        if ds.dimensions["time"].size == 0:
+        if ds.dimensions["t"].size == 0:
             raise InputError(f"--resume: {path} holds no record", key="--resume")
         return [(float(t), np.array(x, dtype=float), float(d))
-                for t, x, d in zip(ds["time"][:], ds["state"][:], ds["dt"][:])]
+                for t, x, d in zip(ds["t"][:], ds["state"][:], ds["dt"][:])]
 
 
 def figure(path: Path, recs, title: str) -> Path:
