@@ -23,14 +23,20 @@ from fvsolver.solvers.full.starts import initial_state
 from fvsolver.solvers.full.transient import TransientSettings, integrate
 
 
-def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None):
+def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
+        clustering: float | None = None):
     start_file = start
-    c = load_case(case_dir, {"flow.froude": fr, "grid.ny": ny, "grid.nsigma": n})
-    start = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, fr, c.I_char, n, ny)
+    sets = {"flow.froude": fr, "grid.ny": ny, "grid.nsigma": n}
+    if clustering is not None:
+        sets["grid.clustering"] = clustering
+    c = load_case(case_dir, sets)
+    a = c.clustering  # the case's column clustering (the default 0.7, or --set grid.clustering)
+    start = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, fr, c.I_char, n, ny,
+                        clustering=a)
     asym = solve_asymptotic(c.channel, c.rheology, c.theta, c.epsilon, c.I_char)
     x0 = initial_state(start, asym)
     prob = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, fr, c.I_char, n, ny,
-                       control="area", area=start.area_of(x0))
+                       control="area", area=start.area_of(x0), clustering=a)
     if start_file is not None:  # a steady state of a lower Fr (same grid and area)
         x0 = np.load(start_file)["x"]
     series = [(0.0, extra(prob, x0, diagnostics(prob, x0)))]
@@ -116,6 +122,8 @@ def main():
     ap.add_argument("--wall", type=float, default=300.0)
     ap.add_argument("--chain", action="store_true", help="start every Froude number after "
                     "the first from the first one's final state (its steady state)")
+    ap.add_argument("--clustering", type=float, default=None,
+                    help="[grid] clustering (default: the case's)")
     ap.add_argument("--start", default=None, help="NPZ{grid} of a steady state to start from "
                     "('{grid}' is replaced by e.g. 32x8)")
     a = ap.parse_args()
@@ -131,7 +139,7 @@ def main():
             start = Path(a.start.replace("{grid}", g)) if a.start else None
             if a.chain and fr != a.froude[0]:  # from the first Froude number's final state
                 start = out / f"fr{a.froude[0]:g}-{ny}x{n}.npz"
-            rows.append(run(a.case, fr, ny, n, a.t_end, a.wall, out, start))
+            rows.append(run(a.case, fr, ny, n, a.t_end, a.wall, out, start, a.clustering))
     name = "summary-from-steady.json" if (a.start or a.chain) else "summary.json"
     (out / name).write_text(json.dumps(rows, indent=1))
 

@@ -22,7 +22,7 @@ from scipy.optimize import OptimizeWarning, curve_fit
 from fvsolver.errors import InputError
 from fvsolver.io.atomic import atomic_path
 from fvsolver.io.toml_writer import toml_value
-from fvsolver.model.rheology import LAW_PARAMETERS, make_law
+from fvsolver.model.rheology import law_parameters, make_law
 
 FORMS = {"mu1": ("constant", "linear", "jop", "saturating"),
          "N1": ("constant", "linear", "saturating"),
@@ -55,7 +55,7 @@ def fit_one(coefficient: str, i, y, se=None) -> list[dict]:
     fits = []
     sigma = se if se is not None and np.all(se > 0) else None
     for name in FORMS[coefficient]:
-        k = len(LAW_PARAMETERS[name])
+        k = len(law_parameters(name))
         if i.size <= k:
             continue
         try:
@@ -63,7 +63,7 @@ def fit_one(coefficient: str, i, y, se=None) -> list[dict]:
                 warnings.simplefilter("ignore", OptimizeWarning)
                 p, cov = curve_fit(_model(name), i, y, p0=_start(name, i, y), sigma=sigma,
                                    absolute_sigma=False, maxfev=20000)
-            params = dict(zip(LAW_PARAMETERS[name], map(float, p), strict=True))
+            params = dict(zip(law_parameters(name), map(float, p), strict=True))
             make_law({"law": name, **params}, coefficient)
         except (RuntimeError, ValueError, InputError):
             continue
@@ -74,7 +74,7 @@ def fit_one(coefficient: str, i, y, se=None) -> list[dict]:
         if name != "constant" and not all(np.abs(err) < np.abs(p)):
             continue  # a parameter the cells do not determine: a simpler form says as much
         fits.append({"law": name, "params": params,
-                     "errors": dict(zip(LAW_PARAMETERS[name], map(float, err), strict=True)),
+                     "errors": dict(zip(law_parameters(name), map(float, err), strict=True)),
                      "chi2": chi2, "aic": chi2 + 2 * k, "n": int(i.size)})
     if not fits:
         raise InputError(f"no law fits the DEM's {coefficient}(I) ({i.size} cells)",
