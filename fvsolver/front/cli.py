@@ -14,6 +14,7 @@ from fvsolver.front.logs import FILE_ONLY, LEVELS, log_file, terminal
 from fvsolver.front.run import run_asymptotic, run_full
 from fvsolver.io.case import Case, load_case
 from fvsolver.io.toml_writer import dump_toml
+from fvsolver.model.edge import check_line as edge_check_line
 from fvsolver.version import __version__
 
 log = logging.getLogger(__name__)
@@ -130,6 +131,7 @@ def _dispatch(args) -> int:
     if args.command == "check":  # the result, on standard output
         print(dump_toml(case.resolved, header=f"resolved case {case.file}"))
         print(format_numbers(case))
+        print(edge_check_line(case))  # the estimated end of the steady branch in Fr
         if case.channel.bounded:
             print(case.admissibility().summary())
         if case.method == "full":  # refuse laws the full problem cannot carry (exit 2)
