@@ -246,6 +246,33 @@ def part_predict(args):
     write(path, rows)
 
 
+def part_surface(args):
+    """The surface-layer bound Fr^2 max(-A)_top <= sup mu1/C - tan(theta) with A of the
+    Fr = 0 state (the top cells' x-row inertia per Fr^2), against the fold of the scenes
+    csv: docs/edge.md shows it does not bind."""
+    ny, n = grid_of(args.grid)
+    with (Path(args.out) / f"scenes-{args.grid}.csv").open() as fh:
+        folds = {r["scene"]: r for r in csv.DictReader(fh)}
+    rows = []
+    for name, theta, eps, n1, n2, mu1 in scenes():
+        case, rh = make_scene(theta, eps, n1, n2, mu1)
+        sol = solve_full(case.channel, rh, case.theta, case.epsilon, 0.0, ny=ny, nsigma=n,
+                         tol=1e-10)
+        p = sol.problem
+        demand = (replace(p, froude=1.0).blocks(sol.x)["x"]
+                  - replace(p, froude=0.0).blocks(sol.x)["x"])[-1]
+        i0 = rh.steady_inertial_number(case.theta).I0
+        reserve = edge.mu1_sup(rh.mu1) / float(rh.C(i0)) - math.tan(case.theta)
+        bound = math.sqrt(reserve / demand.max()) if demand.max() > 0 else math.inf
+        fold = float(folds[name]["Fr_fold"]) if name in folds else math.nan
+        rows.append({"scene": name, "grid": args.grid, "reserve": reserve,
+                     "max_top_deceleration0": float(demand.max()),
+                     "column": int(np.argmax(demand)), "Fr_bound": bound, "Fr_fold": fold,
+                     "bound_over_fold": bound / fold})
+        print(rows[-1], flush=True)
+    write(Path(args.out) / f"surface-bound-{args.grid}.csv", rows)
+
+
 def part_cached(args):
     """analyse() at the folds cached by scripts/edge_study.py solve (reference scene)."""
     from fold_study import scene
@@ -274,7 +301,7 @@ def main():
     import tempfile
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("part", choices=("scenes", "cached", "predict"))
+    ap.add_argument("part", choices=("scenes", "cached", "predict", "surface"))
     ap.add_argument("--grid", default="32x8")
     ap.add_argument("--grids", default="32x8,64x16,128x32")
     ap.add_argument("--clusterings", default="0,0.5,0.7,0.85")
@@ -283,7 +310,8 @@ def main():
     ap.add_argument("--cache", default=str(Path(tempfile.gettempdir()) / "edge-study-cache"))
     ap.add_argument("--out", default=str(ROOT / "docs" / "edge"))
     args = ap.parse_args()
-    {"scenes": part_scenes, "cached": part_cached, "predict": part_predict}[args.part](args)
+    {"scenes": part_scenes, "cached": part_cached, "predict": part_predict,
+     "surface": part_surface}[args.part](args)
 
 
 if __name__ == "__main__":

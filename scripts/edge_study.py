@@ -117,7 +117,8 @@ def fr0_state(case, rh, ny, n, a):
 
 def at_froude(prob, lams, xs, fr):
     """The whole-domain state at Fr from the branch point just below it (Newton, half)."""
-    i = int(np.max(np.nonzero(np.asarray(lams) <= fr)[0]))
+    lams = np.asarray(lams, dtype=float)
+    i = int(np.argmax(np.where(lams <= fr, lams, -np.inf)))
     hp = family(prob, "froude", half=True)(fr)
     x = newton(hp, hp.restrict(xs[i]), 1e-10)
     if x is None:
@@ -161,10 +162,22 @@ def part_solve(args):
             continue
         ny, n = grid_of(args.fine)
         prob, x0, wall0 = fr0_state(case, rh, ny, n, a)
-        print(f"a = {a:g} {args.fine}: Fr = 0 in {wall0:.1f} s", flush=True)
-        c = np.load(cache_path(cache, a, grids[-1]))
+        print(f"a = {a:g} {args.fine}: Fr = 0 in {wall0:.1f} s CPU", flush=True)
+        cpath = cache_path(cache, a, grids[-1])
         cy, cn = grid_of(grids[-1])
         cprob = replace(prob, ny=cy, nsigma=cn)
+        c = dict(np.load(cpath))
+        if "fold_lam" not in c:  # the last grid's own fold, near it only
+            t0 = time.perf_counter()
+            make, br = near_fold(cprob, cache_path(cache, a, grids[-2]))
+            f = br.folds[0]
+            pts = [p for p in br.points if p.tl > 0]
+            c.update(fold_lam=f.lam, fold_x=make(f.lam).expand(f.x),
+                     lams=np.concatenate([c["lams"], [p.lam for p in pts]]),
+                     xs=np.concatenate([c["xs"], [make(p.lam).expand(p.x) for p in pts]]))
+            np.savez(cpath, **c)
+            print(f"a = {a:g} {grids[-1]}: fold Fr* = {f.lam:.6f} near it "
+                  f"({time.perf_counter() - t0:.1f} s)", flush=True)
         fr = 0.99 * float(c["fold_lam"])
         xc = at_froude(cprob, c["lams"], c["xs"], fr)
         hp = family(prob, "froude", half=True)(fr)
@@ -174,7 +187,7 @@ def part_solve(args):
             raise SystemExit(f"a = {a:g} {args.fine}: Newton at Fr = {fr} failed")
         print(f"a = {a:g} {args.fine}: Fr = {fr:.5f} by Newton in "
               f"{time.perf_counter() - t0:.1f} s", flush=True)
-        np.savez(path, x0=x0, wall0=wall0, near_lam=fr, near_x=hp.expand(x))
+        np.savez(path, x0=x0, cpu0=wall0, near_lam=fr, near_x=hp.expand(x))
 
 
 def near_state(prob, coarse_path):
@@ -213,6 +226,23 @@ def near_fold(prob, coarse_path):
     return make, br
 
 
+def part_fr0(args):
+    """Only the Fr = 0 state (and its CPU time) on --grids, where not cached."""
+    case, rh = scene()
+    cache = Path(args.cache)
+    cache.mkdir(parents=True, exist_ok=True)
+    fr0_state(case, rh, 32, 8, 0.0)  # compile
+    for a in (float(v) for v in args.clusterings.split(",")):
+        for g in args.grids.split(","):
+            path = cache_path(cache, a, g)
+            if path.is_file():
+                continue
+            ny, n = grid_of(g)
+            _, x0, cpu = fr0_state(case, rh, ny, n, a)
+            np.savez(path, x0=x0, cpu0=cpu)
+            print(f"a = {a:g} {g}: Fr = 0 in {cpu:.1f} s CPU", flush=True)
+
+
 def fine_state(cache, a, g, fr, prob):
     """The whole state of grid g at Fr (0, or 0.99 Fr* of the grid twice coarser)."""
     c = np.load(cache_path(cache, a, g))
@@ -236,8 +266,11 @@ def part_tau(args):
                 continue
             coarse0 = problem_of(case, rh, ny, n, a)
             fine0 = problem_of(case, rh, 2 * ny, 2 * n, a)
-            fold = float(np.load(cache_path(cache, a, g))["fold_lam"])
-            for label, fr in (("Fr = 0", 0.0), ("0.99 Fr*", 0.99 * fold)):
+            cn, cf = np.load(cache_path(cache, a, g)), np.load(cache_path(cache, a, gf))
+            states = [("Fr = 0", 0.0)]
+            if "fold_lam" in cn and ("lams" in cf or "near_x" in cf):
+                states.append(("0.99 Fr*", 0.99 * float(cn["fold_lam"])))
+            for label, fr in states:
                 fine = replace(fine0, froude=fr)
                 coarse = replace(coarse0, froude=fr)
                 xf = fine_state(cache, a, gf, fr, fine)
@@ -251,16 +284,36 @@ def part_tau(args):
                     delta=coarse.delta, clustering=a)
                 t_ref = time.perf_counter() - t0
                 ker = coarse.blocks(xc)
+                # the solution's own convergence per band: grid N's state against the 2N
+                # state at N's unknowns (the scheme converges at second order in the
+                # solution while its pointwise residual does not: docs/edge.md)
+                xn = fine_state(cache, a, g, fr, coarse)
+                dn, dc = coarse.unpack(xn), coarse.unpack(xc)
+                sol_diff = {}
+                for k in ("u", "v", "w"):
+                    scale = float(np.max(np.abs(dc[k])))
+                    for name, v in zip(BANDS, band_max((dn[k] - dc[k]) / scale,
+                                                       faces=(k == "v"))):
+                        sol_diff[f"d{k}_{name}"] = v
+                sol_diff["ds_edge"], _, sol_diff["ds_centre"] = band_max(
+                    (dn["s"] - dc["s"])[None, :])
+                sol_diff["d_width"] = abs((dn["yr"] - dn["yl"]) - (dc["yr"] - dc["yl"]))
                 gap = max(float(np.max(np.abs(ref[k] - ker[k]))) for k in "xyzc")
                 row = {"clustering": a, "grid": g, "state": label, "Fr": fr,
                        "ref_minus_kernel": gap, "ref_s": round(t_ref, 1),
                        "constraint": abs(ref["constraint"]),
-                       "edges": float(np.max(np.abs(ref["edges"])))}
+                       "edges": float(np.max(np.abs(ref["edges"]))), **sol_diff}
                 for k in "xyzc":
                     for name, v in zip(BANDS, band_max(ref[k], faces=(k == "y"))):
                         row[f"{k}_{name}"] = v
                 for name in BANDS:
                     row[f"all_{name}"] = max(row[f"{k}_{name}"] for k in "xyzc")
+                # a band fixed in xi (|xi - 1/2| <= 0.3) and rows away from the base and the
+                # surface (1 <= k <= n - 2): where the solution is smooth
+                mid = np.abs(coarse.xi_centres - 0.5) <= columns.CENTRAL_BAND
+                for k in "xzc":
+                    row[f"{k}_mid_inner"] = float(np.max(np.abs(ref[k][1:-1, mid])))
+                    row[f"{k}_edge_inner"] = band_max(ref[k][1:-1])[0]
                 # the top half cell of z separately (one-sided)
                 row["z_top_edge"] = band_max(ref["z"][-1:], False)[0]
                 rows.append(row)
@@ -307,7 +360,8 @@ def part_converge(args):
                 continue
             c = np.load(path)
             ny, n = grid_of(g)
-            cpu = float(c["cpu0"]) if "cpu0" in c else retime(case, rh, ny, n, a)
+            cpu = (retime(case, rh, ny, n, a) if args.retime or "cpu0" not in c
+                   else float(c["cpu0"]))
             row = {"clustering": a, "grid": g, "cpu_fr0_s": cpu,
                    **measures(problem_of(case, rh, ny, n, a), c["x0"])}
             if "fold_lam" in c:
@@ -346,9 +400,11 @@ def figure(rows, args):
             finest[a] = rr[-2:]
     fig, ax = plt.subplots(1, 4, figsize=(17, 4.6))
     for q, axq in zip(QUANTITIES, ax):
-        best = min(finest, key=lambda a: abs(finest[a][1][q] - finest[a][0][q]))
-        lo, hi = finest[best]
-        ref = hi[q] + (hi[q] - lo[q]) / 3.0
+        # the reference: the median over the clusterings of the order-2 Richardson limits of
+        # their two finest grids; their spread is the floor of the comparison
+        lims = [hi[q] + (hi[q] - lo[q]) / 3.0 for lo, hi in finest.values()]
+        ref = float(np.median(lims))
+        spread = max(lims) - min(lims)
         for a in finest:
             rr = [r for r in rows if r["clustering"] == a]
             t = [r["cpu_fr0_s"] for r in rr]
@@ -359,8 +415,9 @@ def figure(rows, args):
                              xytext=(3, 3))
         axq.set_xlabel("CPU time of the Fr = 0 solve from scratch (s)")
         axq.set_ylabel(f"|{q} - reference|")
-        axq.set_title(f"{q}; reference {ref:.6g}\n(Richardson, a = {best:g}, "
-                      f"{lo['grid']}/{hi['grid']})", fontsize=9)
+        axq.axhline(max(spread, 1e-14), color="0.6", ls=":", lw=1)
+        axq.set_title(f"{q}; reference {ref:.6g} (median of the Richardson limits\n"
+                      f"of the finest pairs; dotted: their spread {spread:.1e})", fontsize=9)
         axq.legend(fontsize=7)
     fig.suptitle(f"parabola-29deg, Fr = 0, eps = 0.09: uniform (a = 0) against clustered "
                  f"columns. {time.strftime('%Y-%m-%d', time.gmtime())}, "
@@ -374,16 +431,19 @@ def figure(rows, args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("part", choices=("solve", "tau", "converge"))
+    ap.add_argument("part", choices=("solve", "fr0", "tau", "converge"))
     ap.add_argument("--clusterings", default="0,0.5,0.7,0.85")
     ap.add_argument("--grids", default="32x8,64x16,128x32")
     ap.add_argument("--fine", default="256x64")
+    ap.add_argument("--retime", action="store_true",
+                    help="converge: time every Fr = 0 solve again, in this one process")
     ap.add_argument("--walk", default="32x8,64x16",
                     help="grids whose branch is walked from Fr = 0 (the others: near_fold)")
     ap.add_argument("--cache", default=str(Path(tempfile.gettempdir()) / "edge-study-cache"))
     ap.add_argument("--out", default=str(ROOT / "docs" / "edge"))
     args = ap.parse_args()
-    {"solve": part_solve, "tau": part_tau, "converge": part_converge}[args.part](args)
+    {"solve": part_solve, "fr0": part_fr0, "tau": part_tau,
+     "converge": part_converge}[args.part](args)
 
 
 if __name__ == "__main__":
