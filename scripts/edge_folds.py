@@ -14,10 +14,11 @@ half, scripts/fold_study.py follow_fr), and at the fold:
   next: the next 4, centre: the rest);
 - at its peak (the u entry of largest |.|): the cell, the local I and mu1(I)/sup mu1, the
   x-inertia -Fr^2 (eps v u_y + w u_z) there (the residual at Fr minus that at Fr = 0);
-- the surface-layer balance (docs/edge.md): in the top cell of each column the friction
-  reserve sup(mu1)/C - tan(theta) against the inertia there; and the predictions
-  fvsolver.model.edge makes from the asymptotic solution (a priori) and from the Fr = 0 full
-  state.
+- the surface-layer balance (docs/edge.md): in the top cell the friction reserve
+  sup(mu1)/C - tan(theta) against the inertia there.
+
+``predict`` adds fvsolver.asymptotic.edge's estimate to a scenes csv; ``surface`` the
+surface-layer bound from the Fr = 0 state.
 """
 
 from __future__ import annotations
@@ -39,10 +40,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from edge_study import band_of, cache_path, problem_of  # noqa: E402
 from fold_study import JOP, follow_fr, grid_of, write  # noqa: E402
 
+from fvsolver.asymptotic import edge  # noqa: E402
 from fvsolver.errors import SolverError  # noqa: E402
 from fvsolver.front.validity import law_for  # noqa: E402
 from fvsolver.io.case import load_case  # noqa: E402
-from fvsolver.model import edge  # noqa: E402
 from fvsolver.model.rheology import make_rheology  # noqa: E402
 from fvsolver.solvers.full import solve_full  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""The a-priori estimate of the end of the steady branch in Fr (fvsolver/model/edge.py)."""
+"""The a-priori estimate of where the steady branch in Fr ends (fvsolver/asymptotic/edge.py)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 from scipy.optimize import minimize_scalar
 
+from fvsolver.asymptotic import edge
 from fvsolver.front.cli import main
 from fvsolver.front.validity import law_for
 from fvsolver.io.case import load_case
-from fvsolver.model import edge
 from fvsolver.model.rheology import make_rheology
 
 ROOT = Path(__file__).resolve().parents[1]

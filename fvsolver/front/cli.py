@@ -7,6 +7,7 @@ import logging
 import math
 import sys
 
+from fvsolver.asymptotic.edge import check_line as edge_check_line
 from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError
 from fvsolver.front.attributes import output_dir, write_resolved
 from fvsolver.front.compare import run_compare
@@ -14,7 +15,6 @@ from fvsolver.front.logs import FILE_ONLY, LEVELS, log_file, terminal
 from fvsolver.front.run import run_asymptotic, run_full
 from fvsolver.io.case import Case, load_case
 from fvsolver.io.toml_writer import dump_toml
-from fvsolver.model.edge import check_line as edge_check_line
 from fvsolver.version import __version__
 
 log = logging.getLogger(__name__)
