@@ -197,6 +197,11 @@ def fold_row(case, rh, ny, n, a=0.0):
     return row
 
 
+def scenes_csv(args) -> str:
+    tail = f"-a{args.clustering:g}" if args.clustering else ""
+    return args.name or f"scenes-{args.grid}{tail}.csv"
+
+
 def part_scenes(args):
     ny, n = grid_of(args.grid)
     rows = []
@@ -209,15 +214,15 @@ def part_scenes(args):
         x = float(st.I0 * rh.mu1.derivative(st.I0) / rh.mu1(st.I0))
         row = {"scene": name, "theta_deg": theta, "eps": eps, "N1": n1, "N2": n2,
                "mu1": mu1["law"], "x_slope": x, "I0": st.I0, "grid": args.grid,
-               **prediction(case)}
+               "clustering": args.clustering, **prediction(case)}
         try:
-            row.update(fold_row(case, rh, ny, n))
+            row.update(fold_row(case, rh, ny, n, args.clustering))
         except (SolverError, RuntimeError, ValueError) as exc:
             row["ended"] = f"failed: {exc}"[:200]
         rows.append(row)
         print({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()},
               flush=True)
-        write(Path(args.out) / (args.name or f"scenes-{args.grid}.csv"), rows)
+        write(Path(args.out) / scenes_csv(args), rows)
 
 
 def prediction(case) -> dict:
@@ -230,7 +235,7 @@ def prediction(case) -> dict:
 
 def part_predict(args):
     """The a-priori estimate added to a scenes csv written by ``scenes`` (no solve)."""
-    path = Path(args.out) / (args.name or f"scenes-{args.grid}.csv")
+    path = Path(args.out) / scenes_csv(args)
     with path.open() as fh:
         rows = list(csv.DictReader(fh))
     table = {s[0]: s for s in scenes()}
@@ -307,6 +312,7 @@ def main():
     ap.add_argument("--grids", default="32x8,64x16,128x32")
     ap.add_argument("--clusterings", default="0,0.5,0.7,0.85")
     ap.add_argument("--only", default="")
+    ap.add_argument("--clustering", type=float, default=0.0, help="scenes: [grid] clustering")
     ap.add_argument("--name", default="")
     ap.add_argument("--cache", default=str(Path(tempfile.gettempdir()) / "edge-study-cache"))
     ap.add_argument("--out", default=str(ROOT / "docs" / "edge"))

@@ -322,6 +322,33 @@ def part_tau(args):
     write(Path(args.out) / "tau.csv", rows)
 
 
+def part_mms(args):
+    """The independent check of docs/edge.md section 1: the kernel's residual of the exact
+    manufactured state of tests/mms_full.py (sources from the paper's stress in sympy), max
+    over all cells and over the central 60 % of the width away from base and surface."""
+    sys.path.insert(0, str(ROOT))
+    from fvsolver.solvers.full import FullProblem
+    from tests.mms_full import DELTA, EPS, FROUDE, THETA, manufactured
+
+    m = manufactured()
+    rows = []
+    for ny, n in ((16, 8), (32, 16), (64, 32), (128, 64)):
+        ex = m.exact_state(n, ny)
+        prob = FullProblem(m.channel, m.rheology, THETA, EPS, FROUDE, 1.0, n, ny, DELTA,
+                           flux_target=m.flux(), sources=m.sources(n, ny))
+        r = prob.blocks(prob.pack(ex["u"], ex["v"], ex["w"], ex["p"], ex["s"], ex["yl"],
+                                  ex["yr"]))
+        mid = np.abs(prob.xi_centres - 0.5) <= columns.CENTRAL_BAND
+        row = {"grid": f"{ny}x{n}"}
+        for k in "xyzc":
+            cols = mid if k != "y" else slice(None)
+            row[f"{k}_all"] = float(np.max(np.abs(r[k])))
+            row[f"{k}_mid_inner"] = float(np.max(np.abs(r[k][1:-1, cols])))
+        rows.append(row)
+        print({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in row.items()})
+    write(Path(args.out) / "mms-residual.csv", rows)
+
+
 def problem_of(case, rh, ny, n, a):
     from fvsolver.solvers.full import FullProblem
 
@@ -352,6 +379,8 @@ def part_converge(args):
     case, rh = scene()
     cache = Path(args.cache)
     grids = args.grids.split(",") + ([args.fine] if args.fine else [])
+    if args.retime:
+        fr0_state(case, rh, 32, 8, 0.0)  # load the compiled kernels before timing
     rows = []
     for a in (float(v) for v in args.clusterings.split(",")):
         for g in grids:
@@ -416,8 +445,8 @@ def figure(rows, args):
         axq.set_xlabel("CPU time of the Fr = 0 solve from scratch (s)")
         axq.set_ylabel(f"|{q} - reference|")
         axq.axhline(max(spread, 1e-14), color="0.6", ls=":", lw=1)
-        axq.set_title(f"{q}; reference {ref:.6g} (median of the Richardson limits\n"
-                      f"of the finest pairs; dotted: their spread {spread:.1e})", fontsize=9)
+        axq.set_title(f"{q}: reference {ref:.6g}\n(median Richardson limit of the finest "
+                      f"pairs;\ndotted: their spread {spread:.1e})", fontsize=8)
         axq.legend(fontsize=7)
     fig.suptitle(f"parabola-29deg, Fr = 0, eps = 0.09: uniform (a = 0) against clustered "
                  f"columns. {time.strftime('%Y-%m-%d', time.gmtime())}, "
@@ -431,7 +460,7 @@ def figure(rows, args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("part", choices=("solve", "fr0", "tau", "converge"))
+    ap.add_argument("part", choices=("solve", "fr0", "tau", "converge", "mms"))
     ap.add_argument("--clusterings", default="0,0.5,0.7,0.85")
     ap.add_argument("--grids", default="32x8,64x16,128x32")
     ap.add_argument("--fine", default="256x64")
@@ -442,8 +471,8 @@ def main():
     ap.add_argument("--cache", default=str(Path(tempfile.gettempdir()) / "edge-study-cache"))
     ap.add_argument("--out", default=str(ROOT / "docs" / "edge"))
     args = ap.parse_args()
-    {"solve": part_solve, "fr0": part_fr0, "tau": part_tau,
-     "converge": part_converge}[args.part](args)
+    {"solve": part_solve, "fr0": part_fr0, "tau": part_tau, "converge": part_converge,
+     "mms": part_mms}[args.part](args)
 
 
 if __name__ == "__main__":
