@@ -69,5 +69,5 @@ def test_check_prints_the_estimate_and_it_brackets_the_reference_fold(capsys):
     assert m, out
     # the grid-converged fold of the reference scene is 3.714 (docs/fold-study.md, by
     # pseudo-arclength continuation on 64x16 ... 256x64 and Richardson); the line says
-    # computed folds lie at 0.7-1.2 times the estimate
-    assert 0.7 <= 3.714 / float(m.group(1)) <= 1.2
+    # computed folds at eps = 0.09 lie at 0.75-1.4 times the estimate
+    assert 0.75 <= 3.714 / float(m.group(1)) <= 1.4

@@ -23,9 +23,9 @@ I = 2 I0; for Jop at I ~ 1.5 I0). This model is crude (one column, a single scal
 of the flow's growth), so the estimate is Fr_limit = K sqrt(G / <-A>_0), <-A>_0 from the
 asymptotic solution (section 4: u = u0, v = eps v1, w = eps^2 w2) at its largest over the
 section (the centre column, where the downwelling carries fast surface grains into the
-slow base), and the constant K measured on 12 computed folds (docs/edge.md: computed folds
-0.71-1.17 times the estimate, a trend with eps not in the model). It is an estimate, not a
-bound.
+slow base), and the constant K measured on 12 computed folds (docs/edge.md: the best-resolved
+folds at eps = 0.09 lie at 0.75-1.4 times the estimate; it misses the eps dependence, 1.4 at
+eps = 0.06 and 0.5 at 0.12). It is an estimate, not a bound.
 """
 
 from __future__ import annotations
@@ -50,10 +50,10 @@ class EdgeLimit:
     def text(self) -> str:
         if not self.demand > 0:
             return "inf (no column of the asymptotic solution decelerates its downstream flow)"
-        return (f"{self.froude:.3g} (estimate, docs/edge.md: growth reserve of mu1 "
-                f"{self.reserve:.3g} at I = {self.i_ratio:.2g} I0 against the secondary flow's "
-                f"deceleration {self.demand:.3g} Fr^2 of the asymptotic solution; computed "
-                "folds lie at 0.7-1.2 times it)")
+        return (f"{self.froude:.3g} (estimate: the law's growth reserve {self.reserve:.3g} at "
+                f"I = {self.i_ratio:.2g} I0 against the asymptotic vortices' deceleration "
+                f"{self.demand:.3g} Fr^2; computed folds lie at 0.75-1.4 times it at eps = 0.09, "
+                "1.4 at eps = 0.06, 0.5 at 0.12: docs/edge.md)")
 
 
 def mu1_sup(law) -> float:
