@@ -39,10 +39,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from edge_study import band_of, cache_path, problem_of  # noqa: E402
 from fold_study import JOP, follow_fr, grid_of, write  # noqa: E402
+from validity import law_for  # noqa: E402
 
 from fvsolver.asymptotic import edge  # noqa: E402
 from fvsolver.errors import SolverError  # noqa: E402
-from fvsolver.front.validity import law_for  # noqa: E402
 from fvsolver.io.case import load_case  # noqa: E402
 from fvsolver.model.rheology import make_rheology  # noqa: E402
 from fvsolver.solvers.full import solve_full  # noqa: E402

@@ -158,11 +158,15 @@ def part_solve(args):
         if not args.fine:
             continue
         path = cache_path(cache, a, args.fine)
-        if path.is_file():
+        if path.is_file() and "near_x" in np.load(path):
             continue
         ny, n = grid_of(args.fine)
-        prob, x0, wall0 = fr0_state(case, rh, ny, n, a)
-        print(f"a = {a:g} {args.fine}: Fr = 0 in {wall0:.1f} s CPU", flush=True)
+        if path.is_file():  # the Fr = 0 state of `fr0`
+            old = np.load(path)
+            prob, x0, wall0 = problem_of(case, rh, ny, n, a), old["x0"], float(old["cpu0"])
+        else:
+            prob, x0, wall0 = fr0_state(case, rh, ny, n, a)
+            print(f"a = {a:g} {args.fine}: Fr = 0 in {wall0:.1f} s CPU", flush=True)
         cpath = cache_path(cache, a, grids[-1])
         cy, cn = grid_of(grids[-1])
         cprob = replace(prob, ny=cy, nsigma=cn)

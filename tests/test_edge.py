@@ -11,12 +11,17 @@ from scipy.optimize import minimize_scalar
 
 from fvsolver.asymptotic import edge
 from fvsolver.front.cli import main
-from fvsolver.front.validity import law_for
 from fvsolver.io.case import load_case
 from fvsolver.model.rheology import make_rheology
 
 ROOT = Path(__file__).resolve().parents[1]
 THETA = math.radians(29.0)
+
+
+def _linear(x):
+    """mu1 = a + b I with mu1(1) = C tan(theta) and slope x at I0 = 1 (N1 = 0.1, N2 = -0.1)."""
+    m = (1 + 0.2 / 3) * math.tan(THETA)
+    return {"law": "linear", "a": m * (1 - x), "b": m * x}
 
 
 def _rheology(mu1):
@@ -28,7 +33,7 @@ def test_growth_reserve_of_a_linear_law_is_a_quarter_of_its_slope_at_twice_I0():
     # mu1 = a + b I with mu1(I0) = C tan(theta), b = C tan(theta) x / I0:
     # max over I of b (I - I0) (I0/I)^2 / C is b I0 / (4 C) = tan(theta) x / 4 at I = 2 I0
     for x in (0.07, 0.2, 0.7):
-        g, q = edge.growth_reserve(_rheology(law_for("linear", x, -0.1)), THETA)
+        g, q = edge.growth_reserve(_rheology(_linear(x)), THETA)
         assert g == pytest.approx(math.tan(THETA) * x / 4, rel=1e-9)
         assert q == pytest.approx(2.0, rel=1e-5)
 
@@ -49,9 +54,10 @@ def test_growth_reserve_of_jop_is_the_maximum_a_bounded_search_finds():
 def test_sup_of_the_laws():
     assert edge.mu1_sup(_rheology({"law": "jop", "mu_s": 0.382, "mu_2": 0.643,
                                    "I_0": 0.279}).mu1) == 0.643
-    assert edge.mu1_sup(_rheology(law_for("linear", 0.2, -0.1)).mu1) == math.inf
+    assert edge.mu1_sup(_rheology(_linear(0.2)).mu1) == math.inf
     bg = {"law": "barker-gray", "mu_s": 0.382, "mu_2": 0.643, "I_0": 0.279, "alpha": 1.9}
     assert edge.mu1_sup(_rheology({**bg, "mu_inf": 0.05}).mu1) == math.inf
+    assert edge.mu1_sup(_rheology({**bg, "mu_inf": 0.0}).mu1) == pytest.approx(0.643)
 
 
 def test_no_secondary_flow_no_limit():

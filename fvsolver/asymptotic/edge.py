@@ -57,19 +57,14 @@ class EdgeLimit:
 
 
 def mu1_sup(law) -> float:
-    """sup over I >= 0 of the law mu1(I) (inf for a law that grows without bound)."""
-    q = law.params
-    if law.name == "constant":
-        return float(q["value"])
-    if law.name == "linear":
-        return math.inf if q["b"] > 0 else float(q["a"])
-    if law.name == "jop":
-        return max(float(q["mu_s"]), float(q["mu_2"]))
-    if law.name == "barker-gray":
-        return math.inf if q["mu_inf"] > 0 else max(float(q["mu_s"]), float(q["mu_2"]))
-    if law.name == "saturating":
-        return float(q["a"] + max(q["b"] * q["I_s"], 0.0))
-    raise ValueError(f"unknown mu1 law {law.name!r}")
+    """sup over I >= 0 of the law mu1(I): inf for a law that grows without bound (its
+    ``asymptote()`` c I^k with c > 0, k > 0), else the larger of its limit and its largest
+    value sampled on I in [0, 1e6]."""
+    c, k = law.asymptote()
+    if k > 0 and c > 0:
+        return math.inf
+    sampled = max(float(law(i)) for i in np.concatenate([[0.0], np.logspace(-6, 6, 241)]))
+    return max(float(c) if k == 0 else 0.0, sampled)
 
 
 def growth_reserve(rheology, theta: float) -> tuple[float, float]:

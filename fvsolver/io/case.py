@@ -29,9 +29,10 @@ from fvsolver.io.schema import (
     suggest,
 )
 from fvsolver.io.settings import CaseSettings
-from fvsolver.model.channel import SHAPE_PARAMETERS, Channel, make_channel
+from fvsolver.model.channel import Channel, make_channel
 from fvsolver.model.rheology import Rheology, SteadyState, make_rheology
 from fvsolver.model.scales import Scales, dimensional_scales, nondimensionalise
+from fvsolver.model.shapes import SHAPES
 
 CASE_FILE = "case.toml"
 #: the name a case given as a dict goes by in messages and in ``history``
@@ -102,9 +103,9 @@ class Case:
                      [*self.overrides, *override_texts(overrides)])
 
     def solver_settings(self):
-        """The full solver's settings (:class:`fvsolver.solvers.full.SolverSettings`) of the
-        case's ``[solver]`` table."""
-        from fvsolver.solvers.full.settings import SolverSettings
+        """The full solver's settings of the case's ``[solver]`` table: plain options
+        (:class:`fvsolver.options.SolverSettings`), built without importing a solver."""
+        from fvsolver.options import SolverSettings
 
         s = self.settings.solver
         linear = "multigrid" if s.method == "projection" else s.linear
@@ -184,13 +185,30 @@ def load_case(case: str | Path | Mapping[str, Any],
         raise InputError(f"no {CASE_FILE} in this directory (a case is a directory holding "
                          f"{CASE_FILE})", file=str(directory))
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
+        data = tomllib.loads(_case_text(path.read_bytes(), file))
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML: {exc}", file=file) from None
     except UnicodeDecodeError as exc:
         raise InputError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=file) from None
     return _load(data, directory, file, texts)
+
+
+def _case_text(raw: bytes, file: str) -> str:
+    """The text of a case file. A UTF-8 byte-order mark (BOM) at the start is accepted and
+    dropped with a note: TOML asks for a UTF-8 document, of which a leading BOM is a valid
+    signature (RFC 3629; cargo and the toml-test suite accept it), and editors on Windows
+    write one; tomllib alone would report "Invalid statement (at line 1, column 1)". A
+    UTF-16 file is refused as such."""
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise InputError("not UTF-8 text: it starts with a UTF-16 byte-order mark (saved as "
+                         "UTF-16); allowed: UTF-8, so save it as UTF-8", file=file)
+    if raw.startswith(b"\xef\xbb\xbf"):
+        import logging
+
+        logging.getLogger(__name__).info(
+            f"note: {file} starts with a UTF-8 byte-order mark (BOM); it was ignored")
+        raw = raw[3:]
+    return raw.decode("utf-8")
 
 
 def _load(source: dict, directory: Path, file: str, overrides: list[str]) -> Case:
@@ -342,10 +360,14 @@ def _check_resources(settings: CaseSettings, symmetric: bool) -> None:
     half = ny % 2 == 0 and linear != "multigrid" and symmetric
     pardiso = False
     if full and linear in ("auto", "pardiso"):
-        from fvsolver.solvers.direct import AUTO_PARDISO_MIN_SIZE, available_backends
+        import importlib.util
+
+        from fvsolver.options import AUTO_PARDISO_MIN_SIZE
 
         rows = full_unknowns(ny, nsigma) / (2 if half else 1)
-        pardiso = rows >= AUTO_PARDISO_MIN_SIZE and "pardiso" in available_backends()
+        # installed (whether MKL loads is known only to the solver): the larger estimate
+        pardiso = rows >= AUTO_PARDISO_MIN_SIZE and importlib.util.find_spec(
+            "pypardiso") is not None
     why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso)
     if why:
         raise InputError(why, key="grid.ny")
@@ -353,28 +375,26 @@ def _check_resources(settings: CaseSettings, symmetric: bool) -> None:
 
 def _resolve_channel(table: dict, dimensional: bool) -> dict:
     shape = table.get("shape", "parabola")
-    names = SHAPE_PARAMETERS[shape][1 if dimensional else 0]
+    kind = SHAPES[shape]
+    specs = kind.parameters[1 if dimensional else 0]
     mode = "dimensional" if dimensional else "dimensionless"
     out = {"shape": shape}
     for key, value in table.items():
         if key == "shape":
             continue
-        if key not in names:
-            allowed = ", ".join(names) if names else "no parameters"
+        if key not in specs:
+            allowed = ", ".join(specs) if specs else "no parameters"
             raise InputError(f"{value!r}: not a parameter of shape {shape!r} in a {mode} case; "
                              f"allowed: {allowed}", key=f"channel.{key}")
-        out[key] = value
-    for key in names:
+        out[key] = check_value(f"channel.{key}", specs[key], value)
+    for key, spec in specs.items():
         if key not in out:
-            default = SCHEMA["channel"][key].default
-            if default is REQUIRED:
-                if key == "smoothing":
-                    continue
+            if spec.default is REQUIRED:
                 raise InputError(f"missing: shape {shape!r} ({mode}) needs "
-                                 f"{SCHEMA['channel'][key].doc or key}", key=f"channel.{key}")
-            out[key] = default
-    if shape == "polynomial" and len(out["coefficients"]) < 3:
-        raise InputError(f"{out['coefficients']!r} is not allowed; allowed: at least 3 "
-                         "coefficients [c0, c1, c2, ...] (degree >= 2)",
-                         key="channel.coefficients")
+                                 f"{spec.doc or key}", key=f"channel.{key}")
+            if spec.default is not None:  # None: optional, left out
+                out[key] = spec.default
+    why = kind.validate(out)
+    if why:
+        raise InputError(why[1], key=f"channel.{why[0]}")
     return out
