@@ -7,6 +7,7 @@ import logging
 import math
 import sys
 
+from fvsolver.asymptotic.edge import check_line as edge_check_line
 from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError, WriteError
 from fvsolver.front.attributes import invoked_as, output_dir, write_resolved
 from fvsolver.front.compare import run_compare
@@ -158,6 +159,7 @@ def _dispatch(args) -> int:
     if args.command == "check":  # the result, on standard output
         print(dump_toml(case.resolved, header=f"resolved case {case.file}"))
         print(format_numbers(case))
+        print(edge_check_line(case))  # the estimated end of the steady branch in Fr
         if case.channel.bounded:
             print(case.admissibility().summary())
         preflight(case, case.method in ("full", "transient"), warn=log.warning)
