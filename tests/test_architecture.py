@@ -222,6 +222,7 @@ UNREACHED = {
     # script helpers (to move next to their scripts)
     "fvsolver.solvers.full.families": "scripts/fold_study.py and tests/test_arclength.py",
     "fvsolver.inference.synthetic": "scripts/make_synthetic_profiles.py and test_inverse",
+    "fvsolver.dem.synthetic": "dumps of known fields for tests/test_dem.py (verification)",
 }
 
 

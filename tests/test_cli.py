@@ -114,7 +114,9 @@ def test_run_full_writes_solution_checkpoint_log_and_figure_6(tmp_path):
     assert attrs["residual"] <= 1e-8 and attrs["iterations"] >= 1
     assert attrs["flux"] == pytest.approx(1.0, abs=1e-8)
     assert attrs["width"] == pytest.approx(attrs["y_right"] - attrs["y_left"])
-    assert attrs["y_left"] == pytest.approx(full["y"][0] - attrs["width"] / 48)
+    # the first centre sits at xi[0] of the wetted width (clustered columns: xi[0] < 1/48)
+    assert attrs["y_left"] == pytest.approx(full["y"][0] - attrs["width"] * full["xi"][0])
+    assert 0 < full["xi"][0] < 1 / 48
     np.testing.assert_allclose(full["b"][[0, -1]], 4 * full["y"][[0, -1]] ** 2)
     assert np.abs(full["v"]).max() > 0 and full["s"][12] > full["s"][0]
     log = (out / "log.txt").read_text()
@@ -150,7 +152,7 @@ def test_a_run_that_does_not_converge_exits_3_and_keeps_the_last_good_state(tmp_
 
     case = load_case(d)
     prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
-                       case.I_char, case.nsigma, case.ny)
+                       case.I_char, case.nsigma, case.ny, clustering=case.clustering)
     x, attrs = read_restart(out / "restart.nc", prob)
     assert np.all(np.isfinite(x)) and attrs["iteration"] >= 1
     # and the run can be resumed to convergence from there

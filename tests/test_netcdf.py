@@ -194,8 +194,12 @@ def test_restart_has_the_dimensions_and_coordinates_of_the_solution(compared):
     for name in ("xi", "sigma", "y", "z", "b", "s"):  # the same state: the same grid
         np.testing.assert_array_equal(rst[name], sol[name], err_msg=name)
     np.testing.assert_allclose(rst["u"], sol["u"], rtol=0, atol=1e-12)
-    ny = sol["xi"].size
-    np.testing.assert_allclose(rst["xi_face"], np.arange(1, ny) / ny, rtol=0, atol=1e-15)
+    ny = sol["xi"].size  # the faces of the case's (clustered) columns, exactly
+    from fvsolver.model import columns
+
+    a = float(attrs["column_clustering"])
+    np.testing.assert_allclose(rst["xi_face"], columns.faces(ny, a), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(rst["xi"], columns.centres(ny, a), rtol=0, atol=1e-15)
 
 
 def test_restart_files_of_the_old_layout_are_still_read(tmp_path):
