@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "regression"
 
 #: the version of the discretisation behind each kind of reference (in the file names)
-VERSIONS = {"full": "v2", "multigrid": "v2", "asymptotic": "v2", "compare": "v2", "infer": "v1"}
+VERSIONS = {"full": "v2", "multigrid": "v2", "asymptotic": "v2", "compare": "v2", "infer": "v1",
+            "transient": "v1"}
 
 #: every full solve of the set is converged to this max |residual| (the case's own tolerance
 #: is 1e-8): the references then hold the discrete solution to about 1e-10 (see TOLERANCES)
@@ -80,6 +81,10 @@ RUNS = (
     # linear = "multigrid": multigrid-preconditioned Krylov steps on the whole domain
     Run("parabola-29deg-multigrid-16x4", "run", "parabola-29deg",
         (*_grid(16, 4), "solver.linear='multigrid'"), "multigrid", ("multigrid",)),
+    # method = "transient": physical time (BDF2) from the asymptotic state to the steady state
+    # at Fr = 2 (area control), the final state as solution.nc
+    Run("parabola-29deg-transient-Fr2-16x4", "run", "parabola-29deg",
+        (*_grid(16, 4), "solver.method='transient'", "flow.froude=2"), "whole", ("transient",)),
     # compare: difference.nc, of a channel and of the flat bed (compared file to file)
     Run("parabola-29deg-16x4", "compare", "parabola-29deg", _grid(16, 4), "half", ("compare",)),
     Run("flat-bagnold-compare-1x16", "compare", "flat-bagnold", ("grid.nsigma=16",), "column",
@@ -110,6 +115,9 @@ COMPARED = {
                     "noise.sigma_s_m")),
 }
 COMPARED["multigrid"] = COMPARED["full"]
+#: the transient's final (steady) state: the fields, the section, the flux it carries
+COMPARED["transient"] = (*FIELDS, "width", "y_left", "y_right", "flux", "area",
+                         "surface_ratio_fit")
 COMPARED["full-column"] = (*FIELDS, "flux", "I_char", "I0", "C")
 #: the flat bed's difference: v and w are zero in both solutions (no relative measure)
 COMPARED["compare-column"] = ("u", "v", "w", "p", "s", "width", "rms_relative_difference_u",
@@ -128,11 +136,13 @@ COMPARED["compare-column"] = ("u", "v", "w", "p", "s", "width", "rms_relative_di
 #: - ill_posed is a 0/1 flag: it must not change at all (atol 0.5 lets no flip through).
 #: - asymptotic: closed forms, scipy quadratures (relative 1.5e-8) and brentq roots, no
 #:   iteration to a tolerance of ours: only the quadratures can move with another scipy; 1e-7.
+#: - transient: BDF2 runs until the steady residual <= 1e-11, the steady solves' stop, so its
+#:   final state carries the same noise as theirs: 1e-7.
 #: - compare: differences of the two solutions, of relative size 1e-2 ... 1 of the fields:
 #:   the full fields' noise (3e-10 of their scale) is below 1e-7 of the differences; 1e-5.
 #: - infer: closed forms and linear least squares on 901 points, no iteration: rounding only.
 TOLERANCES = {"full": (1e-7, 1e-12), "multigrid": (1e-7, 1e-12), "asymptotic": (1e-7, 1e-12),
-              "compare": (1e-5, 1e-12), "infer": (1e-9, 0.0)}
+              "compare": (1e-5, 1e-12), "infer": (1e-9, 0.0), "transient": (1e-7, 1e-12)}
 SPECIAL = {"ill_posed": (0.0, 0.5), "ill_posed_fraction": (0.0, 1e-12),
            "surface_ratio_fit": (1e-7, 1e-10), "surface_ratio_difference": (1e-5, 1e-10)}
 
@@ -211,7 +221,7 @@ def run_one(run: Run, out: Path) -> dict[str, Path]:
     if code != 0:
         raise RuntimeError(f"fvsolver {' '.join(args)}: exit {code}")
     names = {"full": "solution.nc", "multigrid": "solution.nc", "asymptotic": "asymptotic.nc",
-             "compare": "difference.nc"}
+             "compare": "difference.nc", "transient": "solution.nc"}
     files = {k: out / names[k] for k in run.kinds}
     files["path"] = path_taken(seen)
     return files
