@@ -31,7 +31,7 @@ DATA = ROOT / "tests" / "data" / "regression"
 
 #: the version of the discretisation behind each kind of reference (in the file names)
 VERSIONS = {"full": "v2", "multigrid": "v2", "asymptotic": "v2", "compare": "v2", "infer": "v1",
-            "transient": "v1"}
+            "transient": "v1", "dem": "v1"}
 
 #: every full solve of the set is converged to this max |residual| (the case's own tolerance
 #: is 1e-8): the references then hold the discrete solution to about 1e-10 (see TOLERANCES)
@@ -85,6 +85,9 @@ RUNS = (
     # at Fr = 2 (area control), the final state as solution.nc
     Run("parabola-29deg-transient-Fr2-16x4", "run", "parabola-29deg",
         (*_grid(16, 4), "solver.method='transient'", "flow.froude=2"), "whole", ("transient",)),
+    # the grain scale: `fvsolver dem --coarse-grain` on seeded synthetic dumps of the reduced
+    # DEM scene (dem.nc: phi, velocities, stress, I, the laws' ratios, the surface)
+    Run("dem-reduced-coarse-grain-16x4", "dem", "dem-reduced", _grid(16, 4), "dem", ("dem",)),
     # compare: difference.nc, of a channel and of the flat bed (compared file to file)
     Run("parabola-29deg-16x4", "compare", "parabola-29deg", _grid(16, 4), "half", ("compare",)),
     Run("flat-bagnold-compare-1x16", "compare", "flat-bagnold", ("grid.nsigma=16",), "column",
@@ -115,6 +118,9 @@ COMPARED = {
                     "noise.sigma_s_m")),
 }
 COMPARED["multigrid"] = COMPARED["full"]
+#: the coarse-grained grains: the fields, their standard errors, the section the grains fill
+COMPARED["dem"] = ("phi", "u", "v", "w", "s", "phi_se", "u_se", "v_se", "w_se", "width",
+                   "y_left", "y_right", "phi_bulk", "surface_ratio_fit", "n_snapshots")
 #: the transient's final (steady) state: the fields, the section, the flux it carries
 COMPARED["transient"] = (*FIELDS, "width", "y_left", "y_right", "flux", "area",
                          "surface_ratio_fit")
@@ -136,13 +142,15 @@ COMPARED["compare-column"] = ("u", "v", "w", "p", "s", "width", "rms_relative_di
 #: - ill_posed is a 0/1 flag: it must not change at all (atol 0.5 lets no flip through).
 #: - asymptotic: closed forms, scipy quadratures (relative 1.5e-8) and brentq roots, no
 #:   iteration to a tolerance of ours: only the quadratures can move with another scipy; 1e-7.
+#: - dem: kernel sums over seeded synthetic grains, no iteration: rounding only; 1e-9.
 #: - transient: BDF2 runs until the steady residual <= 1e-11, the steady solves' stop, so its
 #:   final state carries the same noise as theirs: 1e-7.
 #: - compare: differences of the two solutions, of relative size 1e-2 ... 1 of the fields:
 #:   the full fields' noise (3e-10 of their scale) is below 1e-7 of the differences; 1e-5.
 #: - infer: closed forms and linear least squares on 901 points, no iteration: rounding only.
 TOLERANCES = {"full": (1e-7, 1e-12), "multigrid": (1e-7, 1e-12), "asymptotic": (1e-7, 1e-12),
-              "compare": (1e-5, 1e-12), "infer": (1e-9, 0.0), "transient": (1e-7, 1e-12)}
+              "compare": (1e-5, 1e-12), "infer": (1e-9, 0.0), "transient": (1e-7, 1e-12),
+              "dem": (1e-9, 1e-12)}
 SPECIAL = {"ill_posed": (0.0, 0.5), "ill_posed_fraction": (0.0, 1e-12),
            "surface_ratio_fit": (1e-7, 1e-10), "surface_ratio_difference": (1e-5, 1e-10)}
 
@@ -212,6 +220,16 @@ def run_one(run: Run, out: Path) -> dict[str, Path]:
         return {"infer": infer_records(out / "infer.json")}
     from fvsolver.front.cli import main
 
+    if run.command == "dem":
+        dumps = synthetic_dumps(run, out)
+        args = ["dem", str(ROOT / "cases" / run.case), "--out", str(out), "--quiet",
+                "--coarse-grain", *map(str, dumps)]
+        for s in run.sets:
+            args += ["--set", s]
+        if main(args) != 0:
+            raise RuntimeError(f"fvsolver {' '.join(args)}: failed")
+        return {"dem": out / "dem.nc", "path": "dem"}
+
     args = [run.command, str(ROOT / "cases" / run.case), "--out", str(out), "--quiet",
             "--set", "output.figures=false", "--set", SOLVER_TOLERANCE]
     for s in run.sets:
@@ -225,6 +243,35 @@ def run_one(run: Run, out: Path) -> dict[str, Path]:
     files = {k: out / names[k] for k in run.kinds}
     files["path"] = path_taken(seen)
     return files
+
+
+def synthetic_dumps(run: Run, out: Path, snapshots: int = 4) -> list[Path]:
+    """LAMMPS text dumps of known fields for ``run``'s case (fvsolver.dem.synthetic, seed 7):
+    grains of volume fraction 0.5 below the flow level with a sheared downslope velocity."""
+    import numpy as np
+
+    from fvsolver.dem import fields, synthetic
+    from fvsolver.dem.scene import build_scene
+    from fvsolver.io.case import load_case
+
+    case = load_case(ROOT / "cases" / run.case, list(run.sets))
+    sc = build_scene(case)
+    d, lx, W, U, level = sc.d, sc.length, sc.W, sc.U, sc.H
+    ch = sc.asymptotic.channel
+    yl, yr = ch.contact_lines(ch.b_bottom + 1.0)
+
+    def velocity(y, z):
+        return (U * (0.2 + 0.5 * z / level) * (1 + 0.3 * y / W), 0.05 * U * y / W,
+                0.02 * U * (z / level - 0.5))
+
+    rng = np.random.default_rng(7)
+    paths = []
+    for k in range(snapshots):
+        cols = synthetic.draw(rng, lx, (yl * W, yr * W), level, lambda y: fields.bed(sc, y),
+                              d, 0.5, velocity, 0.1 * U)
+        paths.append(synthetic.write_dump(out / f"dump.{k}.txt", k, lx, (yl * W, yr * W),
+                                          (-d, level + d), cols))
+    return paths
 
 
 def infer_records(path: Path) -> Path:

@@ -47,7 +47,7 @@ def test_each_run_takes_its_solver_path(made, run):
 def test_the_set_covers_every_shipped_case_and_path():
     shipped = {d.name for d in (ROOT / "cases").iterdir() if d.is_dir()}
     assert shipped == {r.case for r in R.RUNS}, "a shipped case without a regression run"
-    assert {r.path for r in R.RUNS} >= {"half", "whole", "reduced", "column", "multigrid"}
+    assert {r.path for r in R.RUNS} >= {"half", "whole", "reduced", "column", "multigrid", "dem"}
     assert {k for r in R.RUNS for k in r.kinds} == set(R.VERSIONS)
 
 
