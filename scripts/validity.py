@@ -128,7 +128,7 @@ def measure(overrides: list[str], case_dir: Path | str = BASE_CASE) -> Measured:
     sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
                      ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
                      delta=solver["regularisation"], tol=solver["tolerance"],
-                     max_iter=solver["max_iterations"])
+                     max_iter=solver["max_iterations"], clustering=case.clustering)
     wall = time.perf_counter() - t0
     asym = sol.asymptotic
     row = comparison(sol, asym)
@@ -156,6 +156,10 @@ def errors(row: dict) -> dict:
     return {
         "surface_ratio": abs(float(row["full_surface_ratio_fit"]) / float(row["surface_ratio"])
                              - 1),
+        # the same fit over the central 60 % of the width (|xi - 1/2| <= 0.3), away from the
+        # contact-line columns that dominate the all-column fit
+        "surface_ratio_central": abs(float(row["full_surface_ratio_fit_central"])
+                                     / float(row["surface_ratio"]) - 1),
         "width": abs(float(row["full_width"]) / float(row["width"]) - 1),
         "vortex": abs(strength(row) / s_a - 1),
         "u": float(row["full_rms_relative_difference_u"]),

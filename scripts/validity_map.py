@@ -70,8 +70,10 @@ FINE_GRID = (128, 32)
 FINE_MAX_EPS = 0.04
 #: bisection steps (in log eps) of the vortex flip, per curve with a sign change
 FLIP_STEPS = 6
-QUANTITIES = ("surface_ratio", "width", "vortex", "u", "v", "w")
-LABELS = {"surface_ratio": "s_y/b_y (fit)", "width": "width", "vortex": "vortex strength",
+QUANTITIES = ("surface_ratio", "surface_ratio_central", "width", "vortex", "u", "v", "w")
+LABELS = {"surface_ratio": "s_y/b_y (fit, all columns)",
+          "surface_ratio_central": "s_y/b_y (fit, central 60 %)", "width": "width",
+          "vortex": "vortex strength",
           "u": "u (RMS)", "v": "v/eps (RMS)", "w": "w/eps^2 (RMS)"}
 
 #: the figure-7 scenes: a lab-like law (Barker-Gray glass beads, rising ~ mu_inf I at
@@ -142,12 +144,14 @@ def run(args) -> None:
         for eps in EPS:
             for g in CHECK_GRIDS:
                 todo.append(("grid", family, x, -0.1, eps, *g))
-    # 128x32 where the 64x16 floor matters (small eps): the fits and the user's table
+    # 128x32 where the 64x16 floor matters (small eps): the fits and the user's table (run
+    # last: the flip bisection and the figure-7 scenes need only 64x16 and the grid check)
+    fine = []
     for family, x in LAWS:
         for n2 in N2S:
             for eps in EPS:
                 if eps <= FINE_MAX_EPS and not ((family, x) in CHECK_LAWS and n2 == -0.1):
-                    todo.append(("fine", family, x, n2, eps, *FINE_GRID))
+                    fine.append(("fine", family, x, n2, eps, *FINE_GRID))
     t_all = time.perf_counter()
 
     def do(item):
@@ -199,6 +203,10 @@ def run(args) -> None:
     if args.retry_failed or not fig7_rows:
         fig7_rows = fig7()
         write_rows(FIG7_CSV, fig7_rows)
+    for item in fine:
+        k = key_of(dict(zip(KEY, item)))
+        if k not in done:
+            do(item)
     print(f"total {time.perf_counter() - t_all:.0f} s")
 
 
@@ -276,6 +284,8 @@ def full_values(r: dict) -> dict:
     for the fields the RMS differences themselves (their change with the grid is the change
     of the full solution, the asymptotic fields being the same)."""
     return {"surface_ratio": float(r["full_surface_ratio_fit"]) / float(r["surface_ratio"]),
+            "surface_ratio_central": float(r["full_surface_ratio_fit_central"])
+            / float(r["surface_ratio"]),
             "width": float(r["full_width"]) / float(r["width"]),
             "vortex": strength(r) / float(r["asymptotic_psi1_max_right"]),
             "u": float(r["full_rms_relative_difference_u"]),
@@ -604,7 +614,8 @@ def figures(plt, rows, fits, fls, flips, stamp):
     bst = best(rows)
     # 1. error against eps per x, log-log, with the fitted lines (practical range, this N2)
     for n2 in N2S:
-        fig, axes = plt.subplots(2, 3, figsize=(14, 8.5), layout="constrained")
+        fig, axes = plt.subplots(2, 4, figsize=(18, 8.5), layout="constrained")
+        axes.flat[-1].set_visible(False)  # 7 quantities on 8 panels
         for ax, name in zip(axes.flat, QUANTITIES):
             for (family, x), col in COLORS.items():
                 ks = sorted(k for k in bst if k[:3] == (family, x, n2))
