@@ -8,7 +8,7 @@ the auxiliary coordinates ``y(xi)`` (cross-stream position) and ``z(sigma, xi)``
 Every file of a case and grid (solution, asymptotic, difference) has the same ``xi`` and
 ``sigma`` values, bit for bit, so xarray arithmetic between them aligns on the full grid
 (``y`` and ``z`` differ between the files and xarray drops them from the result). Until
-0.1.0 the dimension was ``y`` with ``y(y)`` its coordinate (interface.md); the values of
+0.1.0 the dimension was ``y`` with ``y(y)`` its coordinate (the first interface); the values of
 ``y`` are unchanged. All values are dimensionless in the paper's scaling (3.19)-(3.22).
 """
 
