@@ -29,6 +29,7 @@ import numpy as np
 from fvsolver.errors import SolverError
 from fvsolver.io.case import load_case
 from fvsolver.io.figures import streamfunction
+from fvsolver.model import columns
 from fvsolver.model.rheology import make_rheology
 from fvsolver.solvers.full import (
     FullProblem,
@@ -85,7 +86,7 @@ def describe(prob, x) -> dict:
     right = slice(full.ny // 2, full.ny)
     return {"max_u": float(np.max(f["u"])), "max_v": float(np.max(np.abs(f["v"]))),
             "width": float(st["yr"] - st["yl"]),
-            "r_fit": float(np.polyfit(grid.b, grid.s, 1)[0]),
+            "r_fit": columns.surface_ratio_fit(grid.xi, grid.b, grid.s),
             "psi_max_right": float(psi[:, right].max()),
             "psi_min_right": float(psi[:, right].min())}
 

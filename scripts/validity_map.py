@@ -563,17 +563,15 @@ def report(args) -> None:
     if f7:
         lines += ["### Figure-7 scenes (lab-like law, eps = 0.09)", "",
                   "| theta | x at I0 | I0 | r (4.33) | fitted s_y/b_y 128x32 (64x16) | "
-                  "slope of s_y full on s_y asym |", "|---|---|---|---|---|---|"]
+                  "slope of s_y full on s_y asym (width-weighted) |", "|---|---|---|---|---|---|"]
         for theta in FIG7_THETAS:
             rs = {g: [r for r in f7 if float(r["theta_deg"]) == theta
                       and int(float(r["ny"])) == g] for g in (FIG7_GRID[0], FIG7_GRID[0] // 2)}
             r0 = rs[FIG7_GRID[0]][0]
-            a = np.array([float(r["s_y_asymptotic"]) for r in rs[FIG7_GRID[0]]])
-            f = np.array([float(r["s_y_full"]) for r in rs[FIG7_GRID[0]]])
             lines.append(f"| {theta:g} | {float(r0['x_target']):.3f} | {float(r0['I0']):.3g} | "
                          f"{float(r0['r']):.4f} | {float(r0['full_surface_ratio_fit']):.4f} "
                          f"({float(rs[FIG7_GRID[0] // 2][0]['full_surface_ratio_fit']):.4f}) | "
-                         f"{float(np.sum(a * f) / np.sum(a * a)):.3f} |")
+                         f"{identity_slope(rs[FIG7_GRID[0]]):.3f} |")
         lines.append("")
     text = "\n".join(lines)
     (DOCS / "validity-map-tables.md").write_text(
@@ -590,6 +588,20 @@ def report(args) -> None:
             RESULTS.write_text(f"{pre}{BEGIN}\n{short}\n{END}{post}")
     print(text)
     figures(plt, rows, fits, fls, flips, stamp)
+
+
+def identity_slope(rows) -> float:
+    """Least-squares slope through 0 of s_y full against s_y of section 4, each column
+    weighted by its width (from the spacing of its y), so that the slope does not depend on
+    how the columns are spaced (clustered columns put more points near the contact lines)."""
+    y = np.array([float(r["y"]) for r in rows])
+    a = np.array([float(r["s_y_asymptotic"]) for r in rows])
+    f = np.array([float(r["s_y_full"]) for r in rows])
+    order = np.argsort(y)
+    y, a, f = y[order], a[order], f[order]
+    mid = 0.5 * (y[1:] + y[:-1])
+    w = np.diff(np.concatenate([[y[0] - (mid[0] - y[0])], mid, [y[-1] + (y[-1] - mid[-1])]]))
+    return float(np.sum(w * a * f) / np.sum(w * a * a))
 
 
 def surface_r(rows, n2):
@@ -710,7 +722,7 @@ def figures(plt, rows, fits, fls, flips, stamp):
             a = np.array([float(r["s_y_asymptotic"]) for r in rs])
             f = np.array([float(r["s_y_full"]) for r in rs])
             lim = max(lim, np.abs(a).max(), np.abs(f).max())
-            slope = float(np.sum(a * f) / np.sum(a * a))
+            slope = identity_slope(rs)
             ax.plot(a, f, ".", color=col, ms=4,
                     label=f"theta = {theta:g} deg (x = {float(rs[0]['x_target']):.2f}, "
                           f"I0 = {float(rs[0]['I0']):.2f}); slope {slope:.3f}")
