@@ -491,6 +491,9 @@ def test_full_model_option_on_the_command_line(tmp_path, capsys):
     rec = json.loads((tmp_path / "o" / "inference.json").read_text())
     fm = rec["full_model"]
     assert fm["N2_shallow"] == rec["N2"] and math.isfinite(fm["N2"]) and fm["N2_std"] > 0
+    # the full solves use a case's default columns (clustered toward the contact lines)
+    from fvsolver.io.schema import SCHEMA
+    assert fm["grid"]["clustering"] == SCHEMA["grid"]["clustering"].default > 0
     assert "full model" in capsys.readouterr().out
     bad = tmp_path / "bad.toml"
     bad.write_text("[rheology]\nN1 = 0.1\n")

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from fvsolver.errors import InputError, SolverError
+from fvsolver.io.schema import SCHEMA
 from fvsolver.model import columns
 from fvsolver.model.channel import Table
 from fvsolver.model.rheology import make_rheology
@@ -36,6 +37,8 @@ from fvsolver.model.scales import dimensional_scales, nondimensionalise
 from fvsolver.model.wellposed import analyse
 
 GRID = (48, 12)  # ny, nsigma of the full solves
+#: the columns' clustering of the full solves: a case's default ([grid] clustering)
+CLUSTERING = SCHEMA["grid"]["clustering"].default
 
 
 def read_rheology(path: str | Path) -> dict:
@@ -70,7 +73,7 @@ class FullModel:
     """The measured scene in the full solver's units; ``surface(n2, area)`` in metres."""
 
     def __init__(self, y, b, params: dict, rheology: dict, n1: float | None, wet: slice,
-                 grid=GRID):
+                 grid=GRID, clustering: float = CLUSTERING):
         self.params = params
         self.rheology_table = {k: v for k, v in rheology.items() if k != "N2"}
         if n1 is not None:
@@ -79,6 +82,7 @@ class FullModel:
         self.channel = Table(y, b, source="the base profile")
         self.theta = math.radians(params["theta_deg"])
         self.y, self.wet = y, wet
+        self.clustering = clustering
         self.grid = grid
         self.solves = 0
         self._x = None
@@ -102,13 +106,14 @@ class FullModel:
 
     def surface(self, n2: float, area_m2: float | None = None) -> np.ndarray:
         """The full solver's s(y) in metres at the profile's points (s = b where dry)."""
+        from fvsolver.options import SolverSettings
         from fvsolver.solvers.full import solve_full
 
         rheo, i_char, sc, nd = self._setup(n2)
         ny, n = self.grid
-        kw = {}
+        kw = {"settings": SolverSettings(clustering=self.clustering)}
         if area_m2 is not None:
-            kw = dict(control="area", area=area_m2 / (sc.H * sc.W))
+            kw.update(control="area", area=area_m2 / (sc.H * sc.W))
         try:
             sol = solve_full(nd, rheo, self.theta, sc.epsilon, sc.froude, ny=ny, nsigma=n,
                              I_char=i_char, tol=1e-9, x0=self._x, **kw)
@@ -125,10 +130,11 @@ class FullModel:
 
 
 def full_model_fit(y, s, b, params: dict, rheology: dict, est, n1: float | None,
-                   fit_area: bool = False, grid=GRID, max_iter: int = 12) -> dict:
+                   fit_area: bool = False, grid=GRID, max_iter: int = 12,
+                   clustering: float = CLUSTERING) -> dict:
     """Fit N2 (and the area) so that the full solver's surface matches s; the JSON record."""
     wet = slice(est.i0, est.i1)
-    model = FullModel(y, b, params, rheology, n1, wet, grid)
+    model = FullModel(y, b, params, rheology, n1, wet, grid, clustering)
     sig = float(est.sigma_s)
     n2 = float(est.N2)
     area = float(np.trapezoid(np.maximum(s - b, 0.0), y)) if fit_area else None
@@ -186,7 +192,7 @@ def full_model_fit(y, s, b, params: dict, rheology: dict, est, n1: float | None,
         "control": "area (fitted)" if fit_area else "flux (measured)",
         "converged": converged,
         "epsilon": sc.epsilon, "froude": sc.froude, "H_m": sc.H, "W_m": sc.W,
-        "grid": {"ny": grid[0], "nsigma": grid[1]},
+        "grid": {"ny": grid[0], "nsigma": grid[1], "clustering": clustering},
         "rms_residual_m": float(math.sqrt(cost / r.size)), "noise_sigma_s_m": sig,
         "not_included": ("the discretisation error of the full solves (about 1e-3 in N2 "
                          "between 32 x 8 and 48 x 12 grids at eps ~ 0.06), and the "

@@ -71,16 +71,22 @@ def full_forward_profile(theta_deg: float, flux_kg_s: float, radius_m: float, rh
                          *, grain_diameter_m: float = 150e-6,
                          particle_density_kg_m3: float = 2500.0, volume_fraction: float = 0.6,
                          gravity_m_s2: float = 9.81, y: np.ndarray | None = None,
-                         grid=GRID) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+                         grid=GRID, clustering: float | None = None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """Noise-free ``(y, s, b, truth)`` in metres made by the full solver (not the asymptotics)
-    for a dimensional parabolic channel b = y^2 / (2 R): synthetic data for the correction."""
+    for a dimensional parabolic channel b = y^2 / (2 R): synthetic data for the correction,
+    on the columns the correction solves on (``clustering``: default, the same)."""
+    from fvsolver.inference.full_fit import CLUSTERING
+    from fvsolver.options import SolverSettings
     from fvsolver.solvers.full import solve_full
 
     rheo, theta, i_char, channel, sc, nd = parabola_scene(
         theta_deg, flux_kg_s, radius_m, rheology, grain_diameter_m, particle_density_kg_m3,
         volume_fraction, gravity_m_s2)
     sol = solve_full(nd, rheo, theta, sc.epsilon, sc.froude, ny=grid[0], nsigma=grid[1],
-                     I_char=i_char, tol=1e-10)
+                     I_char=i_char, tol=1e-10,
+                     settings=SolverSettings(clustering=CLUSTERING if clustering is None
+                                             else clustering))
     if y is None:
         y = np.linspace(-0.04, 0.04, 801)
     y = np.asarray(y, dtype=float)
