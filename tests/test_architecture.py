@@ -25,7 +25,7 @@ LAYERS = [
 ]
 LAYER = {name: k for k, names in enumerate(LAYERS) for name in names}
 #: "about 400 lines" (docs/architecture.md)
-MAX_LINES = 440
+MAX_LINES = 400
 
 
 def module_name(path: Path) -> str:
@@ -213,8 +213,10 @@ ENTRY_POINTS = ("fvsolver", "fvsolver.__main__", "fvsolver.api", "fvsolver.front
 UNREACHED = {
     # verification oracles, run by the tests (to move to a verification sub-package)
     "fvsolver.solvers.full.reference": "NumPy reference residual of the full kernel (tests)",
+    "fvsolver.solvers.full.reference_lattice": "the reference residual's lattice (tests)",
     "fvsolver.solvers.rectilinear": "the rectilinear oracle (tests/test_rectilinear.py)",
     "fvsolver.solvers.rectilinear.grid": "the rectilinear oracle",
+    "fvsolver.solvers.rectilinear.kernels": "the rectilinear oracle",
     "fvsolver.solvers.rectilinear.solver": "the rectilinear oracle",
     # experiments that a solver may take up (docs/projection.md)
     "fvsolver.solvers.full.pressure_multigrid": "pressure multigrid, until projection uses it",

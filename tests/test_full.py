@@ -475,12 +475,12 @@ def test_a_turning_point_in_the_froude_number_is_reported_clearly():
 
 
 def test_a_failing_arclength_fallback_is_a_stated_failure_not_a_traceback(monkeypatch):
-    from fvsolver.solvers.full import arclength
+    from fvsolver.solvers.full import fold_fallback
 
     def broken(*args, **kw):
         raise RuntimeError("failed to factorize matrix")
 
-    monkeypatch.setattr(arclength, "path_fallback", broken)
+    monkeypatch.setattr(fold_fallback, "path_fallback", broken)
     with pytest.raises(SolverError, match="pseudo-arclength continuation failed: failed to "
                                           "factorize matrix"):
         solve_full(Parabola(), _rheology(), THETA, 0.09, froude=5.0, ny=16, nsigma=4)

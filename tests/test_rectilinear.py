@@ -20,14 +20,12 @@ from fvsolver.model.rheology import make_rheology
 from fvsolver.model.stress import stress_reference, velocity_gradient
 from fvsolver.solvers.column import solve_column
 from fvsolver.solvers.rectilinear.grid import TerrainGrid
+from fvsolver.solvers.rectilinear.kernels import face_pressure, face_stresses, normal_stresses
 from fvsolver.solvers.rectilinear.solver import (
     Problem,
-    face_pressure,
-    face_stresses,
     jacobian_fd,
     max_inertial_number,
     newton,
-    normal_stresses,
     residual,
     solve_rectilinear,
 )

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from fvsolver.errors import InputError, PhysicsError
+from fvsolver.io.resources import refuse_oversized
 from fvsolver.io.schema import (
     DIMENSIONAL_KEYS,
     REQUIRED,
@@ -331,7 +332,12 @@ def _derive(settings: CaseSettings, rheology: Rheology, directory: Path, file: s
         i_char_note = ("I0 of (4.13): mu1(I) = tan(theta) has no root, so (3.15) cannot "
                        "define the scale")
     channel_input = make_channel(settings.channel.parameters(), dimensional, directory)
-    _check_resources(settings, channel_input.symmetric)
+    solver = settings.solver
+    transient = solver.method == "transient"  # the whole domain, a direct solver
+    refuse_oversized(settings.grid.ny, settings.grid.nsigma, transient=transient,
+                     full=(solver.method in FULL_METHODS or transient)
+                     and settings.channel.shape != "flat",
+                     linear=solver.linear, symmetric=channel_input.symmetric)
     if dimensional:
         if settings.channel.shape == "flat":
             raise InputError("'flat' has no width scale; use it in a dimensionless case",
@@ -349,33 +355,6 @@ def _derive(settings: CaseSettings, rheology: Rheology, directory: Path, file: s
                 channel=channel, channel_input=channel_input, rheology=rheology, theta=theta,
                 epsilon=epsilon, froude=froude, I_char=i_char, steady=steady, scales=scales,
                 I_char_note=i_char_note)
-
-
-def _check_resources(settings: CaseSettings, symmetric: bool) -> None:
-    """Refuse a grid whose estimated memory exceeds what this machine has (before solving),
-    for the domain and the factorisation the full solver will use."""
-    from fvsolver.io.resources import full_unknowns, memory_problem
-
-    ny, nsigma = settings.grid.ny, settings.grid.nsigma
-    solver = settings.solver
-    transient = solver.method == "transient"  # the whole domain, a direct solver
-    full = (solver.method in FULL_METHODS or transient) and settings.channel.shape != "flat"
-    linear = solver.linear
-    # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
-    half = ny % 2 == 0 and linear != "multigrid" and symmetric and not transient
-    pardiso = False
-    if full and linear in ("auto", "pardiso"):
-        import importlib.util
-
-        from fvsolver.options import AUTO_PARDISO_MIN_SIZE
-
-        rows = full_unknowns(ny, nsigma) / (2 if half else 1)
-        # installed (whether MKL loads is known only to the solver): the larger estimate
-        pardiso = rows >= AUTO_PARDISO_MIN_SIZE and importlib.util.find_spec(
-            "pypardiso") is not None
-    why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso)
-    if why:
-        raise InputError(why, key="grid.ny")
 
 
 def _resolve_channel(table: dict, dimensional: bool) -> dict:

@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import os
 
+from fvsolver.errors import InputError
+
 FILL_EXPONENT = 1.35
 FILL_COEFF = 6.82e7 / 65474**FILL_EXPONENT
 BYTES_PER_ENTRY = 32.0
@@ -129,3 +131,26 @@ def full_memory_bytes_for(ny: int, nsigma: int, half: bool, pardiso: bool) -> fl
     if pardiso:
         return BASE_BYTES + PARDISO_BYTES_PER_UNKNOWN * n * (n / 65474.0) ** PARDISO_GROWTH
     return BASE_BYTES + BYTES_PER_ENTRY * FILL_COEFF * n ** FILL_EXPONENT
+
+
+def refuse_oversized(ny: int, nsigma: int, *, full: bool, transient: bool, linear: str,
+                     symmetric: bool) -> None:
+    """Refuse (InputError on ``grid.ny``) a grid whose estimated memory exceeds what this
+    machine has, before solving, for the domain and the factorisation the solver will use:
+    ``full`` for the full solver (else the asymptotic fields), ``transient`` for the physical-
+    time solver (the whole domain, a direct solver), ``linear`` the [solver] linear key."""
+    # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
+    half = ny % 2 == 0 and linear != "multigrid" and symmetric and not transient
+    pardiso = False
+    if full and linear in ("auto", "pardiso"):
+        import importlib.util
+
+        from fvsolver.options import AUTO_PARDISO_MIN_SIZE
+
+        rows = full_unknowns(ny, nsigma) / (2 if half else 1)
+        # installed (whether MKL loads is known only to the solver): the larger estimate
+        pardiso = rows >= AUTO_PARDISO_MIN_SIZE and importlib.util.find_spec(
+            "pypardiso") is not None
+    why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso)
+    if why:
+        raise InputError(why, key="grid.ny")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
@@ -378,33 +377,6 @@ def read_table(path: Path, key: str = "channel.file") -> tuple[np.ndarray, np.nd
     if not np.all(np.diff(data[:, 0]) > 0):
         raise InputError(f"{path.name}: column y must be strictly increasing", key=key)
     return data[:, 0], data[:, 1]
-
-
-@dataclass
-class ScaledChannel(Channel):
-    """b~(y~) = (b(W y~) - b_ref) / H: a dimensional channel in the paper's units."""
-
-    base: Channel
-    W: float
-    H: float
-    b_ref: float
-
-    def __post_init__(self):
-        self.name = self.base.name
-        self.symmetric = self.base.symmetric
-        self.bounded = self.base.bounded
-        self.y_bottom = self.base.y_bottom / self.W
-        lo, hi = self.base.domain
-        self.domain = (lo / self.W, hi / self.W)
-
-    def b(self, y):
-        return (self.base.b(self.W * np.asarray(y)) - self.b_ref) / self.H
-
-    def b_y(self, y):
-        return self.base.b_y(self.W * np.asarray(y)) * self.W / self.H
-
-    def b_yy(self, y):
-        return self.base.b_yy(self.W * np.asarray(y)) * self.W**2 / self.H
 
 
 def make_channel(table: dict, dimensional: bool, case_dir: Path) -> Channel:

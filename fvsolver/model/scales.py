@@ -19,10 +19,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from scipy.optimize import brentq
 
 from fvsolver.errors import InputError
-from fvsolver.model.channel import Channel, ScaledChannel
+from fvsolver.model.channel import Channel
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,33 @@ def dimensional_scales(channel: Channel, theta: float, i_char: float, flux: floa
                   grain_diameter=grain_diameter, particle_density=particle_density,
                   volume_fraction=volume_fraction, gravity=gravity, theta=theta,
                   I_char=i_char)
+
+
+@dataclass
+class ScaledChannel(Channel):
+    """b~(y~) = (b(W y~) - b_ref) / H: a dimensional channel in the paper's units."""
+
+    base: Channel
+    W: float
+    H: float
+    b_ref: float
+
+    def __post_init__(self):
+        self.name = self.base.name
+        self.symmetric = self.base.symmetric
+        self.bounded = self.base.bounded
+        self.y_bottom = self.base.y_bottom / self.W
+        lo, hi = self.base.domain
+        self.domain = (lo / self.W, hi / self.W)
+
+    def b(self, y):
+        return (self.base.b(self.W * np.asarray(y)) - self.b_ref) / self.H
+
+    def b_y(self, y):
+        return self.base.b_y(self.W * np.asarray(y)) * self.W / self.H
+
+    def b_yy(self, y):
+        return self.base.b_yy(self.W * np.asarray(y)) * self.W**2 / self.H
 
 
 def nondimensionalise(channel: Channel, scales: Scales) -> ScaledChannel:

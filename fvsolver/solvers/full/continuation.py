@@ -284,7 +284,7 @@ def _arclength(make, leg, at, lam, x, half, label, record, base, final, path, st
     """Pseudo-arclength continuation along the leg from its steady state (lam, x): (the
     solution at the leg's end, text) when the branch reaches it; a located fold raises the
     path's SolverError (:func:`_ended`); otherwise (None, text saying why it ended)."""
-    from fvsolver.solvers.full.arclength import path_fallback
+    from fvsolver.solvers.full.fold_fallback import path_fallback
 
     try:
         xa, text, fold = path_fallback(make, at, lam, x, half, base.get("tol", 1e-8))

@@ -17,10 +17,10 @@ import scipy.sparse as sp
 from fvsolver.asymptotic.solution import Grid
 from fvsolver.errors import InputError
 from fvsolver.kernels import full as kfull
-from fvsolver.kernels.assemble import assemble_csc, coloured_layout
 from fvsolver.model import columns
 from fvsolver.model.channel import Channel
 from fvsolver.model.rheology import Rheology
+from fvsolver.solvers.full.jacobian import assemble_numba, assemble_numpy
 
 #: offsets (k_row - k_col, j_row - j_col) through which each unknown reaches the residual
 #: rows (min, max in k; min, max in j), measured from a dense finite-difference Jacobian
@@ -241,41 +241,8 @@ class FullProblem:
         if r0 is None:
             r0 = self.residual(x)
         if assembly == "numba":
-            return _jacobian_numba(self, x, r0)
-        scale = self.scales(x)
-        rows_all, cols_all, vals_all = [], [], []
-        for members, rows, owners in self.pattern():
-            if rows.size == 0:
-                continue
-            rows_all.append(rows)
-            cols_all.append(owners)
-            vals_all.append(self.coloured_entries(x, r0, scale, members, rows, owners))
-        for name in ("yl", "yr"):
-            col = self.offsets[name][0]
-            dx = 1e-7 * scale[col]
-            xp = x.copy()
-            xp[col] += dx
-            dr = (self.residual(xp) - r0) / dx
-            nz = np.nonzero(dr)[0]
-            rows_all.append(nz)
-            cols_all.append(np.full(nz.size, col))
-            vals_all.append(dr[nz])
-        rows = np.concatenate(rows_all)
-        cols = np.concatenate(cols_all)
-        vals = np.concatenate(vals_all)
-        # the constraint row (rc[0, 0]): replace the coloured entries by the exact gradient,
-        # keeping the finite-difference columns of y_l and y_r
-        crow = self.row_slices()["c"].start
-        keep = (rows != crow) | np.isin(cols, [self.offsets["yl"][0], self.offsets["yr"][0]])
-        rows, cols, vals = rows[keep], cols[keep], vals[keep]
-        g = self.constraint_gradient(x)
-        nz = np.nonzero(g)[0]
-        rows = np.concatenate([rows, np.full(nz.size, crow)])
-        cols = np.concatenate([cols, nz])
-        vals = np.concatenate([vals, g[nz]])
-        nz = vals != 0.0  # rows within reach that the unknown does not touch
-        jac = sp.coo_matrix((vals[nz], (rows[nz], cols[nz])), shape=(self.size, self.size))
-        return jac.tocsc()
+            return assemble_numba(self, x, r0)
+        return assemble_numpy(self, x, r0)
 
     def coloured_entries(self, x, r0, scale, members, rows, owners) -> np.ndarray:
         """dR[rows]/dx[owners] by one forward difference of the colour ``members`` (step
@@ -371,45 +338,3 @@ class FullProblem:
         h = f["s"] - np.asarray(self.channel.b(y), dtype=float)
         return float((f["yr"] - f["yl"]) * np.sum(self.xi_widths * h))
 
-
-def _jacobian_numba(prob: FullProblem, x: np.ndarray, r0: np.ndarray) -> sp.csc_matrix:
-    """FullProblem.jacobian, the sparse matrix written by one numba pass (the same
-    differences as the NumPy assembly, the same matrix). The colouring and the layout are
-    built for each Jacobian and dropped after it (at 512 x 128 they would keep 670 MB; the
-    counting sort makes the layout O(entries))."""
-    cached = prob._pattern is not None
-    groups = prob.pattern()
-    crow = prob.row_slices()["c"].start
-    if prob.offsets["yl"][0] != prob.size - 2 or prob.offsets["yr"][0] != prob.size - 1:
-        raise AssertionError("y_l, y_r must be the last two unknowns")
-    offsets, colptr, src, rows = coloured_layout(groups, prob.size, crow)
-    scale = prob.scales(x)
-    buf = np.empty(int(offsets[-1]))
-    g = 0
-    for members, grows, _ in groups:
-        if grows.size == 0:
-            continue
-        xp = x.copy()
-        xp[members] += 1e-7 * scale[members]
-        buf[offsets[g]:offsets[g + 1]] = (prob.residual(xp) - r0)[grows]
-        g += 1
-    if not cached:
-        prob._pattern = groups = None
-    dense = []
-    for name in ("yl", "yr"):
-        col = prob.offsets[name][0]
-        d = 1e-7 * scale[col]
-        xp = x.copy()
-        xp[col] += d
-        dense.append((prob.residual(xp) - r0) / d)
-    grad = prob.constraint_gradient(x)
-    cap = int(colptr[-1]) + 3 * prob.size
-    data = np.empty(cap)
-    indices = np.empty(cap, dtype=np.int32)
-    indptr = np.empty(prob.size + 1, dtype=np.int32)
-    nnz = assemble_csc(colptr, src, rows, buf, 1e-7 * scale, crow, grad, dense[0], dense[1],
-                       data, indices, indptr)
-    jac = sp.csc_matrix((data[:nnz].copy(), indices[:nnz].copy(), indptr),
-                        shape=(prob.size, prob.size))
-    jac.has_sorted_indices = True
-    return jac
