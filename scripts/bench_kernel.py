@@ -9,7 +9,7 @@
         run the worker for the package at BASE_TREE and for this tree, alternately, in fresh
         processes; print the median times, their ratio, and the largest difference of the
         residual blocks (absolute, and relative to max|block|); then the largest difference of
-        this tree's kernel from the NumPy reference (fvsolver.full_reference) at 6 x 8
+        this tree's kernel from the NumPy reference (fvsolver.verification.reference) at 6 x 8
 
 Scene: scripts/bench_reference.py's (parabola, theta = 29 deg, eps = 0.09, Jop glass beads,
 N1 = 0.1, N2 = -0.1, delta = 1e-6), plus Fr = 0.5 so the inertia terms run; state: the
@@ -108,7 +108,7 @@ def compare(base, grid, rounds, calls):
     # this tree against the NumPy reference
     sys.path.insert(0, str(ROOT))
     from fvsolver.model.channel import Parabola
-    from fvsolver.solvers.full.reference import reference_residual
+    from fvsolver.verification.reference import reference_residual
 
     prob, x, rh, ich = _scene(8, 6)
     got = prob.blocks(x)

@@ -45,7 +45,7 @@ from fvsolver.model import columns  # noqa: E402
 from fvsolver.solvers.full import prolong, solve_full  # noqa: E402
 from fvsolver.solvers.full.arclength import newton  # noqa: E402
 from fvsolver.solvers.full.families import family  # noqa: E402
-from fvsolver.solvers.full.reference import reference_residual  # noqa: E402
+from fvsolver.verification.reference import reference_residual  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BANDS = ("edge", "next", "centre")

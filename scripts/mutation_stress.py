@@ -31,9 +31,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 KERNEL = "fvsolver/kernels/stress.py"
-REFERENCE = "fvsolver/stress.py"
+REFERENCE = "fvsolver/model/stress.py"
 FULL_KERNEL = "fvsolver/kernels/full.py"
-FULL_REFERENCE = "fvsolver/full_reference.py"
+FULL_REFERENCE = "fvsolver/verification/reference.py"
 
 #: name -> [(file, old, new, expected count)]: every edit must match exactly that often
 MUTANTS = {

@@ -17,6 +17,7 @@ LAYERS = [
     {"model"},
     {"asymptotic"},
     {"solvers"},
+    {"verification"},  # the oracles the tests hold the solvers to (imported by no layer)
     {"io"},
     {"inference", "dem"},
     {"front"},
@@ -185,7 +186,7 @@ def test_checkpoints_take_arrays_not_solver_modules():
 #: where a sparse factorisation may be called directly: the back-end interface itself, the
 #: multigrid preconditioner's coarse level and block smoothers, and the rectilinear oracle
 DIRECT_SPLU = {"fvsolver.solvers.direct", "fvsolver.solvers.full.projection",
-               "fvsolver.solvers.rectilinear.solver"}
+               "fvsolver.verification.rectilinear.solver"}
 
 
 def test_linear_solves_go_through_the_back_end_interface():
@@ -207,17 +208,13 @@ def test_linear_solves_go_through_the_back_end_interface():
 # ---- every room is used -------------------------------------------------------------------
 #: where a run starts: the command line and the Python API
 ENTRY_POINTS = ("fvsolver", "fvsolver.__main__", "fvsolver.api", "fvsolver.front.cli")
-#: modules no command or API function reaches, each with where it belongs; the declared
-#: verification place and the moves still to make (docs/index.md). A new module must be
-#: reached from an entry point or be declared here with its reason.
+#: the declared verification place: the oracles (NumPy reference residual, rectilinear
+#: solution) that the tests run; no command or API function reaches them
+VERIFICATION = "fvsolver.verification"
+#: modules outside it that no command or API function reaches, each with where it belongs
+#: (the moves still to make, docs/index.md). A new module must be reached from an entry
+#: point, sit in the verification place, or be declared here with its reason.
 UNREACHED = {
-    # verification oracles, run by the tests (to move to a verification sub-package)
-    "fvsolver.solvers.full.reference": "NumPy reference residual of the full kernel (tests)",
-    "fvsolver.solvers.full.reference_lattice": "the reference residual's lattice (tests)",
-    "fvsolver.solvers.rectilinear": "the rectilinear oracle (tests/test_rectilinear.py)",
-    "fvsolver.solvers.rectilinear.grid": "the rectilinear oracle",
-    "fvsolver.solvers.rectilinear.kernels": "the rectilinear oracle",
-    "fvsolver.solvers.rectilinear.solver": "the rectilinear oracle",
     # experiments that a solver may take up (docs/projection.md)
     "fvsolver.solvers.full.pressure_multigrid": "pressure multigrid, until projection uses it",
     "fvsolver.solvers.full.pressure_multigrid_reference": "its NumPy reference (tests)",
@@ -256,12 +253,32 @@ def reached(roots) -> set[str]:
     return seen
 
 
+def in_verification(module: str) -> bool:
+    return module == VERIFICATION or module.startswith(VERIFICATION + ".")
+
+
 def test_every_module_is_reached_from_the_command_line_or_the_api_or_declared():
     live = reached(ENTRY_POINTS)
-    unreached = set(MODULES) - live
+    assert not {m for m in live if in_verification(m)}, "a command reaches the oracles"
+    unreached = {m for m in set(MODULES) - live if not in_verification(m)}
     assert unreached <= set(UNREACHED), sorted(unreached - set(UNREACHED))
     assert not set(UNREACHED) & live, "reached now; remove from UNREACHED: " + str(
         sorted(set(UNREACHED) & live))
+
+
+def test_the_verification_place_is_imported_by_no_other_module():
+    users = {m for m, p in MODULES.items() for target, _, _ in imports(p)
+             if in_verification(target) and not in_verification(m)}
+    assert not users, sorted(users)
+
+
+def test_every_oracle_in_the_verification_place_is_run_by_a_test():
+    tests = Path(__file__).resolve().parent
+    roots = {t for path in tests.glob("*.py") for t, _, _ in imports(path) if t in MODULES}
+    oracles = {m for m in MODULES if in_verification(m)}
+    assert {"fvsolver.verification.reference",
+            "fvsolver.verification.rectilinear.solver"} <= oracles
+    assert oracles <= reached(roots), sorted(oracles - reached(roots))
 
 
 def test_the_reachability_walk_follows_relative_imports():

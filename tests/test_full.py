@@ -13,7 +13,7 @@ from fvsolver.model.channel import Parabola, Polynomial
 from fvsolver.model.rheology import make_rheology
 from fvsolver.solvers.column import solve_column
 from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time, solve_full
-from fvsolver.solvers.full.reference import reference_residual
+from fvsolver.verification.reference import reference_residual
 
 from .conftest import GLASS_BEADS
 
@@ -277,11 +277,11 @@ def test_paper_stress_equals_the_package_stress_with_every_term_on():
 
 
 def test_n2_zero_agrees_with_the_independent_rectilinear_solver():
-    """N2 = 0: the full solver against fvsolver.solvers.rectilinear (its own discretisation and
+    """N2 = 0: the full solver against fvsolver.verification.rectilinear (its own discretisation and
     Newton on the x-momentum alone) at eps = 0.1 on 16x8, 32x16, 64x32: no secondary flow,
     a flat surface, and fill level and u agreeing better on each finer grid (measured: fill
     9.6e-4, 2.9e-4, 8.3e-5; max u 2.2 %, 0.85 %, 0.36 %)."""
-    from fvsolver.solvers.rectilinear.solver import solve_rectilinear
+    from fvsolver.verification.rectilinear.solver import solve_rectilinear
 
     rh = _rheology(0.1, 0.0)
     dfill, du = [], []

@@ -1,5 +1,5 @@
 """The exact rectilinear state (N2 = 0) on the terrain-following grid
-(fvsolver.solvers.rectilinear.solver).
+(fvsolver.verification.rectilinear.solver).
 
 Ladder: the pressure closure makes the state exact (sigma_yy = sigma_zz = -(s - z),
 sigma_yz = 0); the coloured Jacobian equals the dense one; a manufactured solution converges
@@ -19,9 +19,9 @@ from fvsolver.model.channel import Parabola, Polynomial
 from fvsolver.model.rheology import make_rheology
 from fvsolver.model.stress import stress_reference, velocity_gradient
 from fvsolver.solvers.column import solve_column
-from fvsolver.solvers.rectilinear.grid import TerrainGrid
-from fvsolver.solvers.rectilinear.kernels import face_pressure, face_stresses, normal_stresses
-from fvsolver.solvers.rectilinear.solver import (
+from fvsolver.verification.rectilinear.grid import TerrainGrid
+from fvsolver.verification.rectilinear.kernels import face_pressure, face_stresses, normal_stresses
+from fvsolver.verification.rectilinear.solver import (
     Problem,
     jacobian_fd,
     max_inertial_number,

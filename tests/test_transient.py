@@ -7,7 +7,6 @@ import scipy.linalg as sla
 from fvsolver.api import load_case
 from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.solvers.full import FullProblem, solve_full
-from fvsolver.solvers.full.reference import reference_residual
 from fvsolver.solvers.full.stability import stability
 from fvsolver.solvers.full.starts import initial_state
 from fvsolver.solvers.full.transient import (
@@ -17,6 +16,7 @@ from fvsolver.solvers.full.transient import (
     integrate,
 )
 from fvsolver.solvers.full.transient_model import TransientModel, physical_mass
+from fvsolver.verification.reference import reference_residual
 
 NY, NS, FR = 16, 4, 2.0
 

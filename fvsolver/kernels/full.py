@@ -1,7 +1,7 @@
 """The steady residual of the full solver on the staggered (xi, sigma) grid, as numba kernels.
 
 docs/numerics.md section 12 is the specification, term by term; the NumPy reference
-:func:`fvsolver.solvers.full.reference.reference_residual` transcribes the same text independently,
+:func:`fvsolver.verification.reference.reference_residual` transcribes the same text independently,
 and ``tests/test_full.py`` holds the two together.
 
 Everything is placed on the half-cell lattice K = 0..2n, J = 0..2ny: centres (odd, odd),

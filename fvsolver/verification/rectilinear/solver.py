@@ -10,7 +10,7 @@ with sigma from :func:`fvsolver.kernels.stress.stress` at the gradient (u_y, u_z
 The flux int int u dz dy = 1 fixes b_c. This is the first 2-D building block of the full
 solver; the equations as discretised are in docs/numerics.md ("The rectilinear state").
 
-Finite volumes on :class:`fvsolver.solvers.rectilinear.grid.TerrainGrid` (xi across the
+Finite volumes on :class:`fvsolver.verification.rectilinear.grid.TerrainGrid` (xi across the
 wetted width, sigma through the depth, J = L h), in flux form
 
     d_xi(h eps sigma_xy) + d_sigma(L (sigma_xz - eps z_y sigma_xy)) + L h tan(theta) = 0.
@@ -33,8 +33,8 @@ from fvsolver.asymptotic.solution import Asymptotic, solve_asymptotic
 from fvsolver.errors import InputError, PhysicsError, SolverError
 from fvsolver.model.channel import Channel
 from fvsolver.model.rheology import Rheology
-from fvsolver.solvers.rectilinear.grid import TerrainGrid
-from fvsolver.solvers.rectilinear.kernels import face_stresses
+from fvsolver.verification.rectilinear.grid import TerrainGrid
+from fvsolver.verification.rectilinear.kernels import face_stresses
 
 
 @dataclass

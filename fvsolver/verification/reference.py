@@ -6,7 +6,7 @@ point with Python loops, and the stress comes from :func:`fvsolver.model.stress.
 (the matrix transcription of section 7). It favours clarity over speed and is meant for tiny
 grids only. The tests hold the numba kernel (``fvsolver/kernels/full.py``) to it. The
 geometry and the placement of the unknowns on the lattice are in
-:mod:`fvsolver.solvers.full.reference_lattice`.
+:mod:`fvsolver.verification.reference_lattice`.
 
 Index conventions: lattice arrays are ``[K, J]``; unknowns are ``[k, j]`` = (sigma, xi) with
 u, p at centres (2k+1, 2j+1), v at interior xi-faces (2k+1, 2j+2) and w at interior
@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from fvsolver.model.stress import stress_reference, velocity_gradient
-from fvsolver.solvers.full.reference_lattice import (
+from fvsolver.verification.reference_lattice import (
     lattice_geometry,
     lattice_p,
     lattice_u,

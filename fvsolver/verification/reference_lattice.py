@@ -1,4 +1,4 @@
-"""The lattice of the NumPy reference residual (:mod:`fvsolver.solvers.full.reference`): the
+"""The lattice of the NumPy reference residual (:mod:`fvsolver.verification.reference`): the
 geometry of docs/numerics.md section 12 on the fine lattice of half-cell spacing, K = 0..2n
 (sigma), J = 0..2ny (xi), and the unknowns u, v, w, p placed on it point by point, literally,
 with Python loops (tiny grids only). Lattice entries that section 12 leaves undefined (and

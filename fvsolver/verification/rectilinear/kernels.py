@@ -1,4 +1,4 @@
-"""The rectilinear state's numba kernels (:mod:`fvsolver.solvers.rectilinear.solver`): the
+"""The rectilinear state's numba kernels (:mod:`fvsolver.verification.rectilinear.solver`): the
 pressure that gives sigma_zz = -(s - z) for a rectilinear gradient (v = w = 0), and the
 stresses on faces through the full stress kernel :func:`fvsolver.kernels.stress.stress`.
 Plain arrays in, plain arrays out."""
