@@ -1,5 +1,6 @@
-"""A law and a channel shape added from outside the package (docs/extending.md): a temporary
-module defines them, and the full solver, ``check`` and the case files take them."""
+"""A law, a channel shape and an output variable added from outside the package
+(docs/extending.md): a temporary module defines them, and the full solver, ``check``, the
+case files and ``solution.nc`` take them."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
+from fvsolver.io.variables import Variable, register
 from fvsolver.laws import LawType
 from fvsolver.model.channel import Channel
 from fvsolver.spec import Spec
@@ -84,6 +86,12 @@ class Catenary(Channel):
 
     def b_yy(self, y):
         return self.k**2 * np.cosh(self.k * np.asarray(y)) / self.c
+
+
+# an output variable: one entry in the one table
+register(Variable("speed", "flow speed |(u, v, w)| / U", "sqrt(u^2 + v^2 + w^2)",
+                  files="solution",
+                  derive=lambda f: np.sqrt(f["u"] ** 2 + f["v"] ** 2 + f["w"] ** 2)))
 '''
 
 CASE = {
@@ -110,7 +118,12 @@ print(json.dumps({{"I0": case.steady.I0, "u_max": float(ds["u"].max()),
                   "u_min": float(ds["u"].min()), "shape": ds.attrs.get("channel_shape"),
                   "kernel": law_value(law.code, law.packed, 0.5), "numpy": law(0.5),
                   "code": REGISTRY["tanh-friction"].code,
-                  "b_quarter": float(case.channel.b(0.25))}}))
+                  "b_quarter": float(case.channel.b(0.25)),
+                  "speed": float(ds["speed"].max()),
+                  "speed_error": float(abs(ds["speed"] - np.sqrt(ds.u**2 + ds.v**2
+                                                                 + ds.w**2)).max()),
+                  "speed_attrs": [ds["speed"].attrs.get(k) for k in ("long_name", "units",
+                                                                     "comment")]}}))
 '''
 
 
@@ -136,6 +149,9 @@ def test_a_law_and_a_shape_from_a_user_module_are_solved(tmp_path):
     assert got["b_quarter"] == (math.cosh(2.5 / 4) - 1) / (math.cosh(2.5 / 2) - 1)
     assert got["shape"] == "catenary"
     assert got["u_max"] > 0 and math.isfinite(got["u_max"]) and got["u_min"] >= -1e-8
+    # the output variable: derived from the solution's fields, described by its entry
+    assert got["speed"] >= got["u_max"] and got["speed_error"] <= 1e-15 * got["speed"]
+    assert got["speed_attrs"] == ["flow speed |(u, v, w)| / U", "1", "sqrt(u^2 + v^2 + w^2)"]
 
 
 def test_check_and_case_files_see_a_plugin_named_in_the_environment(tmp_path):

@@ -232,3 +232,36 @@ def test_restart_files_of_the_old_layout_are_still_read(tmp_path):
             ds.createVariable(name, "f8", ()).assignValue(f[key])
     x2, _ = read_restart(path, prob)
     np.testing.assert_array_equal(x2, x)
+
+
+# ---- the one table of variables (fvsolver/io/variables.py) --------------------------------
+def test_every_variable_written_is_described_by_its_one_entry(written):
+    import netCDF4
+
+    from fvsolver.io.variables import VARIABLES
+
+    path, *_ = written
+    with netCDF4.Dataset(path) as ds:
+        assert set(ds.variables) <= set(VARIABLES)
+        for name, var in ds.variables.items():
+            entry = VARIABLES[name]
+            assert var.long_name == entry.long_name and var.dimensions == entry.dims, name
+            assert getattr(var, "units", "") == entry.units, name
+
+
+def test_a_field_with_no_entry_is_refused_by_name(tmp_path, written):
+    _, g, fields, _ = written
+    with pytest.raises(ValueError, match="x.nc: variable 'shear_rate' has no entry"):
+        netcdf.write_fields(tmp_path / "x.nc", g.y, g.sigma, g.b, g.s,
+                            {**fields, "shear_rate": fields["u"]}, {})
+    assert not (tmp_path / "x.nc").exists()
+
+
+def test_the_docs_show_the_table_the_writers_read():
+    from fvsolver.io.variables import COMPARED, markdown_table
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "files.md").read_text()
+    start = text.index("<!-- variables table")
+    shown = text[text.index("\n", start) + 1:text.index("<!-- end of the variables table")]
+    assert shown.strip() == markdown_table().strip()
+    assert COMPARED == ("u", "v", "w", "p")

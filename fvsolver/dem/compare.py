@@ -37,6 +37,7 @@ def write_dem_differences(dem_path, path, grid, full_fields: dict, asym, attrs: 
     import logging
 
     from fvsolver.io import netcdf
+    from fvsolver.io.variables import COMPARED, Variable, describe, register
 
     log = logging.getLogger("fvsolver")
     dem, dattrs = netcdf.read(dem_path)
@@ -49,9 +50,12 @@ def write_dem_differences(dem_path, path, grid, full_fields: dict, asym, attrs: 
     _, fa = asym.fields_at(asym.grid_at(asym.y_left + asym.width * xi, grid.sigma))
     diff, out = {}, dict(attrs)
     for ref_name, ref in (("full", full_fields), ("asymptotic", fa)):
-        for k in ("u", "v", "w", "p"):
+        for k in COMPARED:
             d = dem[k] - ref[k]
             diff[f"{k}_dem_minus_{ref_name}"] = d
+            register(Variable(f"{k}_dem_minus_{ref_name}",
+                              f"DEM - {ref_name}: {describe(k).long_name}",
+                              files="dem_difference"))
             norm = float(np.sqrt(np.mean(ref[k] ** 2)))
             if norm > 0:
                 out[f"rms_relative_difference_{k}_dem_{ref_name}"] = float(

@@ -25,6 +25,7 @@ from fvsolver.dem.coarse import Snapshot, equivalent_depth, snapshot_fields
 from fvsolver.dem.scene import Scene
 from fvsolver.errors import InputError
 from fvsolver.io import netcdf
+from fvsolver.io.variables import Variable, register
 
 log = logging.getLogger("fvsolver")
 
@@ -47,11 +48,11 @@ FIELDS = ("phi", "u", "v", "w", "p", "sigma_xx", "sigma_yy", "sigma_zz", "sigma_
 
 def _register_names() -> None:
     for name, long in NAMES.items():
-        netcdf.VARIABLES.setdefault(name, (long, ""))
+        register(Variable(name, long, files="dem"))
     for name in FIELDS:
-        netcdf.VARIABLES.setdefault(name + "_se", (
-            f"standard error of {name} over the snapshots",
-            "std / sqrt(n_snapshots), the snapshots taken as independent"))
+        register(Variable(name + "_se", f"standard error of {name} over the snapshots",
+                          "std / sqrt(n_snapshots), the snapshots taken as independent",
+                          files="dem"))
 
 
 def bed(scene: Scene, y):

@@ -12,6 +12,7 @@ from fvsolver.front.attributes import case_attributes, full_attributes
 from fvsolver.front.run import run_asymptotic, run_full
 from fvsolver.io import netcdf
 from fvsolver.io.case import Case
+from fvsolver.io.variables import COMPARED
 
 log = logging.getLogger(__name__)
 
@@ -23,9 +24,9 @@ def differences(sol_grid, full_fields, asym: Asymptotic) -> tuple[dict, dict]:
     xi = sol_grid.xi if sol_grid.xi is not None else (np.arange(ny) + 0.5) / ny
     ga = asym.grid_at(asym.y_left + asym.width * xi, sol_grid.sigma, xi=xi)
     _, fa = asym.fields_at(ga)
-    diff = {k: full_fields[k] - fa[k] for k in ("u", "v", "w", "p")}
+    diff = {k: full_fields[k] - fa[k] for k in COMPARED}
     scalars = {}
-    for k in ("u", "v", "w", "p"):
+    for k in COMPARED:
         ref = float(np.sqrt(np.mean(fa[k] ** 2)))
         if ref > 0:  # (v and w of the flat bed are zero in both: nothing to compare)
             scalars[f"rms_relative_difference_{k}"] = float(np.sqrt(np.mean(diff[k] ** 2))) / ref
@@ -39,7 +40,7 @@ def run_compare(case: Case, out: Path, figures: bool | None = None) -> None:
     sol = run_full(case, out, figures=figures)
     if sol is None:  # the flat bed: compare the files directly
         full, _ = netcdf.read(out / "solution.nc")
-        grid_fields = {k: full[k] for k in ("u", "v", "w", "p")}
+        grid_fields = {k: full[k] for k in COMPARED}
         grid = Grid(y=full["y"], sigma=full["sigma"], b=full["b"], s=full["s"])
         attrs = case_attributes(case, "compare")
         attrs.update(y_left=-0.5, y_right=0.5, width=1.0)

@@ -24,6 +24,7 @@ from fvsolver.front.progress import Progress, whole_state
 from fvsolver.io import figures as plotting
 from fvsolver.io import netcdf
 from fvsolver.io.case import Case
+from fvsolver.io.variables import add_derived
 from fvsolver.solvers.column import solve_column
 
 log = logging.getLogger(__name__)
@@ -228,6 +229,7 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
     grid, fields = sol.fields()
     attrs = full_attributes(case, sol, grid)
     well_posedness_diagnostic(case, fields, attrs)
+    add_derived(fields)
     if "fresh_start_after" in sol.counts:
         log.info("note: the solution comes from a fresh start (the asymptotic solution): the "
                  "checkpoint's state led nowhere (see the warning above)")
@@ -307,7 +309,7 @@ def run_flat(case: Case, out: Path) -> None:
                  width=1.0, y_left=-0.5, y_right=0.5, flux=flux, iterations=col.iterations,
                  residual=col.residual, wall_time_s=wall,
                  solver="flat-bed column: finite volumes in sigma, Newton (tridiagonal)")
-    path = netcdf.write_fields(out / "solution.nc", y, sigma, b, s, fields, attrs)
+    path = netcdf.write_fields(out / "solution.nc", y, sigma, b, s, add_derived(fields), attrs)
     log.info(f"full (flat bed): {col.iterations} Newton iterations, residual {col.residual:.3e}, "
              f"{wall:.3f} s")
     log.info(f"wrote {path}")

@@ -17,6 +17,7 @@ from fvsolver.front.attributes import case_attributes, full_attributes
 from fvsolver.io import netcdf
 from fvsolver.io.atomic import atomic_path
 from fvsolver.io.case import Case
+from fvsolver.io.variables import describe
 
 log = logging.getLogger(__name__)
 
@@ -91,7 +92,7 @@ class TransientFile:
                 v[:] = np.array([getattr(r[3], name) for r in recs])
             for name in ("u", "v", "w", "p"):
                 v = ds.createVariable(name, "f8", ("t", "sigma", "xi"), zlib=True)
-                v.long_name, v.units = netcdf.VARIABLES[name][0], "1"
+                v.long_name, v.units = describe(name).long_name, "1"
                 v.coordinates = "y"
                 v[:] = np.array([r[4][name] for r in recs])
             for name, long_name in SERIES:

@@ -22,40 +22,13 @@ import netCDF4
 import numpy as np
 
 from fvsolver.io.atomic import write_netcdf
+from fvsolver.io.variables import Variable, describe
 from fvsolver.version import __version__
 
-#: long_name and comment of every variable fvsolver writes. Every value is dimensionless in
-#: the paper's scaling (3.19)-(3.22), so ``units`` is "1" and the long name says the scale
-#: in the form "quantity q / scale" (xarray labels an axis "long_name [units]").
-VARIABLES: dict[str, tuple[str, str]] = {
-    "u": ("downslope velocity u / U", ""),
-    "v": ("cross-stream velocity v / U", ""),
-    "w": ("slope-normal velocity w / U", ""),
-    "p": ("pressure p / (rho g H cos theta)", ""),
-    "inertial_number": ("inertial number I",
-                        "I = gamma_dot d / sqrt(p / rho_p), unscaled; the paper's I~ of (3.22) "
-                        "is I / I_char"),
-    "u0": ("leading-order downslope velocity u0 / U", "u^(0) of (4.16)"),
-    "p0": ("leading-order pressure p0 / (rho g H cos theta)", "p^(0) of (4.15)"),
-    "v1": ("first-order cross-stream velocity v1 / U", "v^(1) of (4.25); v = epsilon * v1"),
-    "w2": ("second-order normal velocity w2 / U",
-           "w^(2) of (4.26)-(4.28); w = epsilon**2 * w2"),
-    "psi": ("secondary-flow streamfunction psi / (U H)",
-            "psi = int_b^z v1 dz'; v1 = dpsi/dz, w2 = -dpsi/dy; psi > 0: anticlockwise cell"),
-    "ill_posed": ("first-order ill-posedness flag of mu1",
-                  "Barker-Gray first-order well-posedness of mu1 at the local I: 1 where "
-                  "F = 4x^2 - 4x + mu1^2 (1 - x/2)^2 > 0, x = I mu1'(I)/mu1(I) "
-                  "(Barker & Gray 2017, eq. 3.9): the first-order mu(I) law is ill-posed "
-                  "there and the solution is fragile; a diagnostic, see docs/numerics.md"),
-}
 #: the relation of z to sigma, b and s, recorded on z (``formula`` and ``formula_terms``;
 #: docs/files.md says why not CF's ocean_sigma_coordinate)
 Z_FORMULA = "z = b + sigma * (s - b)"
 Z_FORMULA_TERMS = "sigma: sigma b: b s: s"
-#: Integer flag variables (CF flag_values / flag_meanings), written as bytes.
-FLAGS: dict[str, tuple[list[int], str]] = {
-    "ill_posed": ([0, 1], "well_posed ill_posed"),
-}
 
 
 def history_line(argv: list[str] | None = None) -> str:
@@ -102,6 +75,7 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
     if xi.shape != np.shape(y):
         raise ValueError(f"{path.name}: xi has shape {xi.shape}, y has {np.shape(y)}")
     for name, arr in fields.items():
+        describe(name, path.name)  # every field has its entry in the one table
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"refusing to write {path.name}: field {name} has NaN or Inf")
 
@@ -115,19 +89,8 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
         ds.createDimension("xi", xi.size)
         write_grid(ds, xi, y, sigma, b, s)
         for name, arr in fields.items():
-            long_name, comment = VARIABLES.get(name, (name, ""))
-            if name in FLAGS:
-                v = ds.createVariable(name, "i1", ("sigma", "xi"), zlib=True, complevel=4)
-                v.long_name = prefix + long_name
-                v.flag_values = np.array(FLAGS[name][0], dtype=np.int8)
-                v.flag_meanings = FLAGS[name][1]
-            else:
-                v = ds.createVariable(name, "f8", ("sigma", "xi"), zlib=True, complevel=4)
-                v.long_name = prefix + long_name
-                v.units = "1"
+            v = define(ds, describe(name, path.name), prefix, zlib=True, complevel=4)
             v.coordinates = "z y"
-            if comment:
-                v.comment = comment
             v[:] = arr
         if extra is not None:
             extra(ds)
@@ -136,45 +99,48 @@ def write_fields(path: str | Path, y: np.ndarray, sigma: np.ndarray, b: np.ndarr
     return path
 
 
+def define(ds, var: Variable, prefix: str = "", dims: tuple[str, ...] | None = None,
+           **options):
+    """Create ``var`` in ``ds`` with its table's attributes (long_name, units,
+    standard_name, comment, flags); ``prefix`` starts its long name, ``dims`` replaces
+    its dimensions (a time axis in front), ``options`` go to createVariable."""
+    if var.flags is not None:
+        v = ds.createVariable(var.name, "i1", dims or var.dims, **options)
+        v.flag_values = np.array(var.flags[0], dtype=np.int8)
+        v.flag_meanings = var.flags[1]
+    else:
+        v = ds.createVariable(var.name, "f8", dims or var.dims, **options)
+        v.units = var.units
+    v.long_name = prefix + var.long_name
+    if var.standard_name:
+        v.standard_name = var.standard_name
+    if var.comment:
+        v.comment = var.comment
+    return v
+
+
 def write_grid(ds, xi, y, sigma, b, s) -> None:
     """The coordinates every file shares: ``xi(xi)``, ``sigma(sigma)``, the auxiliary
     ``y(xi)`` and ``z(sigma, xi)``, and ``b(xi)``, ``s(xi)`` (dimensions already made)."""
-    v = ds.createVariable("xi", "f8", ("xi",))
-    v.long_name = "wetted-width coordinate xi"
-    v.units = "1"
+    v = define(ds, describe("xi"))
     # cartesian_axis, not CF's axis: the CF checker reads an axis-X variable as a longitude
     # and wants Z left of any other dimension (docs/files.md); cf_xarray reads either
     v.cartesian_axis = "X"
-    v.comment = ("xi = (y - y_left) / (y_right - y_left) of the column centres: 0 at the "
-                 "left contact line, 1 at the right one; the same values in every file of "
-                 "a case and grid, so files compare at equal (xi, sigma)")
     v[:] = xi
-    v = ds.createVariable("y", "f8", ("xi",))
-    v.long_name = "cross-stream position y / W"
-    v.units = "1"
-    v.comment = "the column centres"
+    v = define(ds, describe("y"))
     v[:] = y
-    v = ds.createVariable("sigma", "f8", ("sigma",))
-    v.long_name = "terrain-following coordinate sigma"
-    v.units = "1"
+    v = define(ds, describe("sigma"))
     v.cartesian_axis = "Z"
-    v.comment = ("sigma = (z - b) / (s - b): 0 on the base, 1 on the free surface (upward); "
-                 "z holds the heights")
     v[:] = sigma
     z = b[None, :] + sigma[:, None] * (s - b)[None, :]
-    v = ds.createVariable("z", "f8", ("sigma", "xi"))
-    v.long_name = "slope-normal height z / H"
-    v.units = "1"
+    v = define(ds, describe("z"))
     v.formula = Z_FORMULA
     v.formula_terms = Z_FORMULA_TERMS
     v.comment = (f"{Z_FORMULA}, exactly: formula_terms names the variables of the formula "
                  "(not one of CF's parametric forms: see fvsolver's docs/files.md)")
     v[:] = z
-    for name, long_name in (("b", "channel base height b / H"),
-                            ("s", "free-surface height s / H")):
-        v = ds.createVariable(name, "f8", ("xi",))
-        v.long_name = long_name
-        v.units = "1"
+    for name in ("b", "s"):
+        v = define(ds, describe(name))
         v.coordinates = "y"
         v[:] = b if name == "b" else s
 
