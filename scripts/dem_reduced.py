@@ -117,7 +117,7 @@ def main(argv=None) -> int:
 
 def figure(data: dict, path: Path) -> Path:
     """The coarse-grained fields on the section (the paper's figure 5 and 6a, c, e, g)."""
-    from fvsolver.io.figures import pyplot
+    from fvsolver.figures.plots import pyplot
 
     plt = pyplot()
     y = data["y"][None, :] * (0 * data["sigma"][:, None] + 1)

@@ -40,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from fold_study import follow_fr, grid_of, scene, write  # noqa: E402
 
-from fvsolver.io.figures import streamfunction  # noqa: E402
+from fvsolver.figures.plots import streamfunction  # noqa: E402
 from fvsolver.model import columns  # noqa: E402
 from fvsolver.solvers.full import prolong, solve_full  # noqa: E402
 from fvsolver.solvers.full.arclength import newton  # noqa: E402

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from fvsolver.errors import SolverError
+from fvsolver.figures.plots import streamfunction
 from fvsolver.io.case import load_case
-from fvsolver.io.figures import streamfunction
 from fvsolver.model import columns
 from fvsolver.model.rheology import make_rheology
 from fvsolver.solvers.full import (

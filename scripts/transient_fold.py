@@ -17,7 +17,8 @@ import numpy as np
 from fvsolver.api import load_case
 from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.errors import SolverError
-from fvsolver.front.transient_run import diagnostics, figure
+from fvsolver.figures.transient import figure_transient
+from fvsolver.front.transient_run import diagnostics
 from fvsolver.solvers.full import FullProblem
 from fvsolver.solvers.full.starts import initial_state
 from fvsolver.solvers.full.transient import TransientSettings, integrate
@@ -64,7 +65,8 @@ def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
         tag += "-from-steady"
     np.savez(out / f"{tag}.npz", t=[s[0] for s in series], x=last[0],
              **{k: [s[1].get(k, np.nan) for s in series] for k in keys})
-    figure(out / f"{tag}.png", series, f"reference scene, Fr = {fr:g}, {ny} x {n} (ny x nsigma)")
+    figure_transient(out / f"{tag}.png", series,
+                     f"reference scene, Fr = {fr:g}, {ny} x {n} (ny x nsigma)")
     info = {"froude": fr, "grid": [ny, n], "status": status, "why": why, "steps": len(series) - 1,
             "t": series[-1][0], "wall_s": wall_s, "final": series[-1][1]}
     print(json.dumps(info), flush=True)

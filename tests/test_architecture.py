@@ -19,6 +19,7 @@ LAYERS = [
     {"solvers"},
     {"verification"},  # the oracles the tests hold the solvers to (imported by no layer)
     {"io"},
+    {"figures"},  # every figure, drawn from arrays and results (matplotlib on first use)
     {"inference", "dem"},
     {"front"},
     {"api", "__main__"},
@@ -279,6 +280,13 @@ def test_every_oracle_in_the_verification_place_is_run_by_a_test():
     assert {"fvsolver.verification.reference",
             "fvsolver.verification.rectilinear.solver"} <= oracles
     assert oracles <= reached(roots), sorted(oracles - reached(roots))
+
+
+def test_figures_have_one_home():
+    """matplotlib is imported in fvsolver/figures/ only."""
+    elsewhere = [m for m, p in MODULES.items() if unit(m) != "figures"
+                 and "matplotlib" in p.read_text(encoding="utf-8")]
+    assert not elsewhere, elsewhere
 
 
 def test_the_reachability_walk_follows_relative_imports():

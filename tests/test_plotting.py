@@ -4,7 +4,7 @@ marked, v and w on their own colour scales in figure 6."""
 import numpy as np
 import pytest
 
-from fvsolver.io import figures as plotting
+from fvsolver.figures import plots as plotting
 
 
 def _cells(ny=41, nz=21, strength=1.0):

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from fvsolver.figures import plots as figures
 from fvsolver.front.cli import main
-from fvsolver.io import figures
 
 from .test_cli import GOOD, make_case
 from .test_faults import FULL

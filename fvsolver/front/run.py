@@ -12,6 +12,8 @@ import numpy as np
 
 from fvsolver.asymptotic.solution import Asymptotic, solve_asymptotic
 from fvsolver.errors import SolverError
+from fvsolver.figures import plots as plotting
+from fvsolver.figures.full import figure6
 from fvsolver.front.attributes import (
     asymptotic_attributes,
     case_attributes,
@@ -19,9 +21,7 @@ from fvsolver.front.attributes import (
     peak_hint,
     well_posedness_diagnostic,
 )
-from fvsolver.front.full_figure import figure6
 from fvsolver.front.progress import Progress, whole_state
-from fvsolver.io import figures as plotting
 from fvsolver.io import netcdf
 from fvsolver.io.case import Case
 from fvsolver.io.variables import add_derived

@@ -25,13 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError, WriteError
+from fvsolver.figures.plots import streamfunction
 from fvsolver.front.attributes import invoked_as, output_dir, write_resolved
 from fvsolver.front.compare import differences
 from fvsolver.front.logs import log_file, terminal_silenced
 from fvsolver.front.run import run_asymptotic, run_full
 from fvsolver.io.atomic import atomic_write
 from fvsolver.io.case import load_case
-from fvsolver.io.figures import streamfunction
 from fvsolver.io.lock import output_lock
 from fvsolver.io.netcdf import read
 from fvsolver.io.schema import parse_override

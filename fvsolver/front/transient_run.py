@@ -13,6 +13,7 @@ import netCDF4
 import numpy as np
 
 from fvsolver.errors import InputError, Interrupted, SolverError
+from fvsolver.figures.transient import figure_transient
 from fvsolver.front.attributes import case_attributes, full_attributes
 from fvsolver.io import netcdf
 from fvsolver.io.atomic import atomic_path
@@ -120,41 +121,6 @@ def read_records(path: Path, prob) -> list:
                 for t, x, d in zip(ds["t"][:], ds["state"][:], ds["dt"][:])]
 
 
-def figure(path: Path, recs, title: str) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    """Width, contact lines, max |v|, kinetic energy and the steady residual against time;
-    ``recs``: [(t, diagnostics)]."""
-    t = np.array([r[0] for r in recs])
-    d = {k: np.array([r[1][k] for r in recs]) for k, _ in SERIES if k != "dt"}
-    fig, ax = plt.subplots(5, 1, figsize=(6.5, 10), sharex=True)
-    ax[0].plot(t, d["width"])
-    ax[0].set_ylabel("width")
-    ax[1].plot(t, d["y_left"] - d["y_left"][0], label="y_l - y_l(0)")
-    ax[1].plot(t, d["y_right"] - d["y_right"][0], label="y_r - y_r(0)")
-    ax[1].set_ylabel("contact-line motion")
-    ax[1].legend()
-    ax[2].plot(t, d["max_abs_v"])
-    ax[2].set_ylabel("max |v|")
-    ax[3].plot(t, d["kinetic_energy"])
-    ax[3].set_ylabel("kinetic energy")
-    ax[4].semilogy(t, np.maximum(d["residual"], 1e-300))
-    ax[4].set_ylabel("steady residual")
-    ax[4].set_xlabel("t (units of H/U)")
-    if t.size and t[0] >= 0 and t[-1] > 10 * max(t[t > 0].min() if np.any(t > 0) else 1, 1e-9):
-        ax[4].set_xscale("symlog", linthresh=max(t[t > 0].min(), 1e-6))
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return path
-
-
 def rest_state(prob, x):
     """Rest: u = v = w = 0, a flat surface holding the same area, p = h (1 - sigma)."""
     from fvsolver.solvers.full.transient_model import consistent_start
@@ -260,7 +226,7 @@ def run_transient(case: Case, out: Path, resume: bool = False):
              f"{res.counts['factorisations']} factorisations), steady residual "
              f"{res.residual:.3e}, {res.wall_time_s:.2f} s")
     if case.settings.output.figures:
-        p = figure(out / "figures" / "transient.png", series,
+        p = figure_transient(out / "figures" / "transient.png", series,
                    case.title or case.directory.name)
         log.info(f"wrote {p}")
     if res.status == "steady":

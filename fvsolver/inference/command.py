@@ -8,7 +8,9 @@ import math
 from pathlib import Path
 
 from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
-from fvsolver.inference.output import figure_profile, figure_summary, write_json, write_table
+from fvsolver.figures.inference import figure_profile, figure_summary
+from fvsolver.inference.estimate import pointwise_gradients
+from fvsolver.inference.output import write_json, write_table
 from fvsolver.inference.profiles import FILE_KEYS, UNITS, collect_files, read_profile
 from fvsolver.inference.record import infer_profile
 from fvsolver.io.atomic import atomic_write
@@ -105,7 +107,8 @@ def _infer_one(path: Path, cli: dict, args, n1, rheology, k: int, out: Path,
         rec["N2_full_model_std"] = rec["full_model"]["N2_std"]
     rec["outputs"] = {"json": f"{stem}.json", "figure": f"{stem}.png"}
     write_json(out / f"{stem}.json", rec)
-    figure_profile(out / f"{stem}.png", prof, est, rec)
+    figure_profile(out / f"{stem}.png", prof, est, rec,
+                   pointwise_gradients(prof.y, prof.s, prof.b, est))
     for w in rec["warnings"]:
         log.warning("fvsolver: warning: %s: %s", prof.path, w)
     sd = rec["N2_std"] or 0.0

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fvsolver.io import figures as plotting
+from fvsolver.figures import plots as plotting
 from fvsolver.io.case import Case
 
 
@@ -33,7 +33,7 @@ def to_the_boundaries(case: Case, sol, grid, fields):
 
 
 def figure6(case: Case, sol, grid, fields, path: Path) -> Path:
-    """Write figure 6 (:func:`fvsolver.io.figures.figure_full_vs_asymptotic`) to ``path``."""
+    """Write figure 6 (:func:`fvsolver.figures.plots.figure_full_vs_asymptotic`) to ``path``."""
     a = sol.asymptotic
     ag, af = a.fields_at(a.grid_at(np.linspace(a.y_left, a.y_right, 241),
                                    np.linspace(0.0, 1.0, 61)))
