@@ -12,7 +12,8 @@ line attaches two handlers for the length of a command:
 
 Levels: DEBUG for what only ``log.txt`` needs (the steps of a short intermediate stage of the
 full solver); INFO for progress and results; WARNING and ERROR as usual. A record logged with
-``extra=FILE_ONLY`` never reaches the terminal (an error the command line reports itself).
+``extra=FILE_ONLY`` never reaches the terminal (an error the command line reports itself);
+one with ``extra={"log_file": False}`` never reaches log.txt (the terminal's heartbeat).
 What a command produces as its result (``check``'s resolved case, ``infer``'s estimates) is
 printed on standard output, not logged.
 """
@@ -147,6 +148,7 @@ def log_file(path: Path) -> Iterator[logging.Handler]:
     handler = LogFileHandler(path, mode="a", encoding="utf-8")
     handler.setLevel(logging.DEBUG)
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%Y-%m-%d %H:%M:%S"))
+    handler.addFilter(lambda record: getattr(record, "log_file", True))  # terminal-only lines
     with _attached(handler):
         yield handler
     if handler.error is not None:

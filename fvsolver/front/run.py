@@ -21,6 +21,7 @@ from fvsolver.front.attributes import (
     peak_hint,
     well_posedness_diagnostic,
 )
+from fvsolver.front.eta import heartbeat
 from fvsolver.front.progress import Progress, whole_state
 from fvsolver.io import netcdf
 from fvsolver.io.case import Case
@@ -183,10 +184,12 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
         return f"; the current state is saved in {restart_path} (resume with --resume)"
 
     try:
-        sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
-                         ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
-                         settings=settings, x0=x0, monitor=progress, on_good_state=checkpoint,
-                         x0_point=x0_point, x0_name="the checkpoint's state", warn=log.warning)
+        with heartbeat(progress.describe):  # no silence over 2 s on a terminal
+            sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon,
+                             case.froude, ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
+                             settings=settings, x0=x0, monitor=progress,
+                             on_good_state=checkpoint, x0_point=x0_point,
+                             x0_name="the checkpoint's state", warn=log.warning)
     except Interrupted as exc:
         import signal
 
