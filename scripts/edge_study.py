@@ -40,12 +40,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from fold_study import follow_fr, grid_of, scene, write  # noqa: E402
 
-from fvsolver.io.figures import streamfunction  # noqa: E402
+from fvsolver.figures.plots import streamfunction  # noqa: E402
 from fvsolver.model import columns  # noqa: E402
 from fvsolver.solvers.full import prolong, solve_full  # noqa: E402
 from fvsolver.solvers.full.arclength import newton  # noqa: E402
 from fvsolver.solvers.full.families import family  # noqa: E402
-from fvsolver.solvers.full.reference import reference_residual  # noqa: E402
+from fvsolver.verification.reference import reference_residual  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 BANDS = ("edge", "next", "centre")

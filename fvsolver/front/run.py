@@ -12,6 +12,8 @@ import numpy as np
 
 from fvsolver.asymptotic.solution import Asymptotic, solve_asymptotic
 from fvsolver.errors import SolverError
+from fvsolver.figures import plots as plotting
+from fvsolver.figures.full import figure6
 from fvsolver.front.attributes import (
     asymptotic_attributes,
     case_attributes,
@@ -19,11 +21,11 @@ from fvsolver.front.attributes import (
     peak_hint,
     well_posedness_diagnostic,
 )
-from fvsolver.front.full_figure import figure6
+from fvsolver.front.eta import heartbeat
 from fvsolver.front.progress import Progress, whole_state
-from fvsolver.io import figures as plotting
 from fvsolver.io import netcdf
 from fvsolver.io.case import Case
+from fvsolver.io.variables import add_derived
 from fvsolver.solvers.column import solve_column
 
 log = logging.getLogger(__name__)
@@ -182,10 +184,12 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
         return f"; the current state is saved in {restart_path} (resume with --resume)"
 
     try:
-        sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
-                         ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
-                         settings=settings, x0=x0, monitor=progress, on_good_state=checkpoint,
-                         x0_point=x0_point, x0_name="the checkpoint's state", warn=log.warning)
+        with heartbeat(progress.describe):  # no silence over 2 s on a terminal
+            sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon,
+                             case.froude, ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
+                             settings=settings, x0=x0, monitor=progress,
+                             on_good_state=checkpoint, x0_point=x0_point,
+                             x0_name="the checkpoint's state", warn=log.warning)
     except Interrupted as exc:
         import signal
 
@@ -228,6 +232,7 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
     grid, fields = sol.fields()
     attrs = full_attributes(case, sol, grid)
     well_posedness_diagnostic(case, fields, attrs)
+    add_derived(fields)
     if "fresh_start_after" in sol.counts:
         log.info("note: the solution comes from a fresh start (the asymptotic solution): the "
                  "checkpoint's state led nowhere (see the warning above)")
@@ -307,7 +312,7 @@ def run_flat(case: Case, out: Path) -> None:
                  width=1.0, y_left=-0.5, y_right=0.5, flux=flux, iterations=col.iterations,
                  residual=col.residual, wall_time_s=wall,
                  solver="flat-bed column: finite volumes in sigma, Newton (tridiagonal)")
-    path = netcdf.write_fields(out / "solution.nc", y, sigma, b, s, fields, attrs)
+    path = netcdf.write_fields(out / "solution.nc", y, sigma, b, s, add_derived(fields), attrs)
     log.info(f"full (flat bed): {col.iterations} Newton iterations, residual {col.residual:.3e}, "
              f"{wall:.3f} s")
     log.info(f"wrote {path}")
