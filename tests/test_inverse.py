@@ -487,19 +487,24 @@ def test_full_model_option_on_the_command_line(tmp_path, capsys):
                   '\nN1 = 0.1\n')
     prof = ROOT / "cases" / "synthetic-profiles" / "synthetic_theta26.0_Q080gs.csv"
     assert main(["infer", str(prof), "--N1", "0.1", "--bootstrap", "0", "--full-model",
-                 str(rh), "--out", str(tmp_path / "o")]) == 0
+                 str(rh), "--full-grid", "24x6", "--out", str(tmp_path / "o")]) == 0
     rec = json.loads((tmp_path / "o" / "inference.json").read_text())
     fm = rec["full_model"]
     assert fm["N2_shallow"] == rec["N2"] and math.isfinite(fm["N2"]) and fm["N2_std"] > 0
     # the full solves use a case's default columns (clustered toward the contact lines)
     from fvsolver.io.schema import SCHEMA
     assert fm["grid"]["clustering"] == SCHEMA["grid"]["clustering"].default > 0
+    assert (fm["grid"]["ny"], fm["grid"]["nsigma"]) == (24, 6)
     assert "full model" in capsys.readouterr().out
     bad = tmp_path / "bad.toml"
     bad.write_text("[rheology]\nN1 = 0.1\n")
     assert main(["infer", str(prof), "--full-model", str(bad), "--out", str(tmp_path)]) == 2
     assert "mu1" in capsys.readouterr().err
     assert main(["infer", str(prof), "--fit-area", "--out", str(tmp_path)]) == 2
+    for bad_grid in ("24x", "23x6", "24x2"):
+        assert main(["infer", str(prof), "--full-model", str(rh), "--full-grid", bad_grid,
+                     "--out", str(tmp_path)]) == 2
+        assert "--full-grid" in capsys.readouterr().err
 
 
 def test_full_model_rheology_without_a_steady_flow_names_the_file(tmp_path, capsys):

@@ -58,12 +58,27 @@ def add_arguments(p) -> None:
     p.add_argument("--fit-area", dest="fit_area", action="store_true",
                    help="with --full-model: fit the cross-section area too (area control) "
                         "instead of imposing the measured flux")
+    p.add_argument("--full-grid", dest="full_grid", default="48x12", metavar="NYxNSIGMA",
+                   help="with --full-model: the full solves' grid, columns x cells per column "
+                        "(default 48x12; clustered toward the contact lines as a case's)")
     p.add_argument("--out", metavar="DIR",
                    help="output folder (default: ./inference, in the current folder)")
 
 
 #: the table of the files a batch could not use (file, exit code, error)
 FAILED_TABLE = "inference_failed.csv"
+
+
+def full_grid(text: str) -> tuple[int, int]:
+    """``--full-grid NYxNSIGMA`` as (ny, nsigma): ny even >= 8, nsigma >= 4."""
+    try:
+        ny, ns = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        ny = ns = -1
+    if ny < 8 or ny % 2 or ns < 4:
+        raise InputError(f"--full-grid {text!r} is not allowed; allowed: NYxNSIGMA with ny an "
+                         "even number >= 8 and nsigma >= 4 (e.g. 48x12)", key="--full-grid")
+    return ny, ns
 
 
 def _one_line(exc: Exception) -> str:
@@ -98,7 +113,8 @@ def _infer_one(path: Path, cli: dict, args, n1, rheology, k: int, out: Path,
 
         try:
             rec["full_model"] = full_model_fit(prof.y, prof.s, prof.b, prof.params,
-                                               rheology, est, n1, fit_area=args.fit_area)
+                                               rheology, est, n1, fit_area=args.fit_area,
+                                               grid=args.full_grid_pair)
         except InputError as exc:  # e.g. mu1 of the rheology file never reaches tan(theta)
             raise InputError(f"{prof.path}: the full-model fit with this rheology: "
                              f"{exc.message}", file=args.full_model,
@@ -157,6 +173,7 @@ def main_infer(args) -> int:
             raise
     elif getattr(args, "fit_area", False):
         raise InputError("--fit-area needs --full-model", key="--fit-area")
+    args.full_grid_pair = full_grid(getattr(args, "full_grid", "48x12"))
     failures: list[tuple[str, Exception]] = []
     if len(args.profiles) == 1:
         files = collect_files(args.profiles)
