@@ -5,6 +5,8 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 CASE   ?= cases/parabola-29deg
 STAMP  := $(VENV)/.installed
+# test workers (pytest-xdist): one per core by default; JOBS=0 runs in this process
+JOBS   ?= auto
 
 .PHONY: run test test-all lint clean
 
@@ -22,10 +24,10 @@ run: $(STAMP)
 	$(BIN)/fvsolver run $(CASE)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(JOBS)
 
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q --runslow
+	$(BIN)/python -m pytest -q -n $(JOBS) --runslow
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
