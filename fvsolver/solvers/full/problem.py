@@ -28,6 +28,8 @@ from fvsolver.solvers.full.jacobian import assemble_numba, assemble_numpy
 #: colouring, and tests/test_full.py holds the coloured Jacobian to the dense one
 REACH = {"u": (-2, 2, -2, 2), "v": (-2, 2, -2, 3), "w": (-2, 2, -2, 2), "p": (-1, 1, -1, 1),
          "s": (0, 0, -3, 3)}
+#: the floor of a column's u scale (FullProblem.scales), as a fraction of the largest |u|
+U_FLOOR = 1e-3
 
 
 @dataclass
@@ -273,8 +275,15 @@ class FullProblem:
         return g
 
     def scales(self, x: np.ndarray) -> np.ndarray:
+        """The unknowns' scales: the Jacobian's differences step 1e-7 times them. u's is its
+        column's largest |u| (floored at U_FLOOR of the largest overall), not the global one:
+        in the thin, shallow columns next to the contact lines (clustered columns) a step
+        of 1e-7 in u changes u_z in the surface cell by as much as |D| there, and the
+        forward difference is then wrong by O(1) (docs/robustness.md)."""
         f = self.unpack(x)
-        typ = {"u": max(1.0, float(np.max(np.abs(f["u"])))), "v": self.epsilon,
+        umax = max(1.0, float(np.max(np.abs(f["u"]))))
+        ucol = np.maximum(np.max(np.abs(f["u"]), axis=0), U_FLOOR * umax)
+        typ = {"u": np.broadcast_to(ucol, f["u"].shape).ravel(), "v": self.epsilon,
                "w": self.epsilon**2, "p": 1.0, "s": 1.0, "yl": 1.0, "yr": 1.0}
         scale = np.empty(self.size)
         for name, (a, b) in self.offsets.items():
