@@ -32,7 +32,7 @@ class SolverSettings:
     branch folds); ``linear``: how each implicit step is solved: a sparse LU by a back-end of
     :mod:`fvsolver.solvers.direct` ("auto": PARDISO where the optional pypardiso is installed,
     else SuperLU; "superlu"; "pardiso"), or "multigrid" (GMRES preconditioned by a column-block
-    multigrid, :mod:`fvsolver.solvers.full.projection`; the whole domain); ``clustering``:
+    multigrid, :mod:`fvsolver.solvers.full.column_multigrid`; the whole domain); ``clustering``:
     the strength of the columns' clustering toward the contact lines on every grid of the
     sequence (:mod:`fvsolver.model.columns`; 0 uniform).
     """

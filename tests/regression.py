@@ -183,7 +183,7 @@ def solver_paths():
     ``whole`` when none of them."""
     import fvsolver.front.run as front_run
     import fvsolver.solvers.full.continuation as cont
-    import fvsolver.solvers.full.projection as proj
+    import fvsolver.solvers.full.column_multigrid as proj
 
     seen: set[str] = set()
     saved = [(cont, "HalfProblem"), (cont, "ReducedProblem"), (proj, "MultigridLinear"),

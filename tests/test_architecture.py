@@ -184,7 +184,7 @@ def test_checkpoints_take_arrays_not_solver_modules():
 
 #: where a sparse factorisation may be called directly: the back-end interface itself, the
 #: multigrid preconditioner's coarse level and block smoothers, and the rectilinear oracle
-DIRECT_SPLU = {"fvsolver.solvers.direct", "fvsolver.solvers.full.projection",
+DIRECT_SPLU = {"fvsolver.solvers.direct", "fvsolver.solvers.full.column_multigrid",
                "fvsolver.solvers.rectilinear.solver"}
 
 

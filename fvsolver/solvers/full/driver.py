@@ -31,7 +31,7 @@ def linear_solver(name: str):
     """The factory ``linear(prob, mass)`` of the implicit steps' linear solver ``name`` (a
     SolverSettings.linear); an unavailable back-end is an InputError that says how to get it."""
     if name == "multigrid":
-        from fvsolver.solvers.full.projection import MultigridLinear
+        from fvsolver.solvers.full.column_multigrid import MultigridLinear
 
         return MultigridLinear
     try:

@@ -1,35 +1,27 @@
-"""linear = "multigrid": the column-block step as a multigrid preconditioner of Newton-Krylov
-on the coupled discrete equations (docs/projection.md; not a pressure-correction scheme, and
-no longer run by method = "projection", which is refused until that scheme exists).
+"""method = "projection": the pseudo-time pressure-correction scheme (docs/projection.md,
+"The scheme of issue 17").
 
-The discrete equations are those of :class:`fvsolver.solvers.full.FullProblem` (docs/numerics.md
-section 12), unchanged; the pseudo-time steps (M/dtau - dR/dx) dx = R and their
-globalisation are :func:`fvsolver.solvers.full.pseudo_time`'s, so the fixed point is the coupled
-solver's. Only the linear solve differs: the sparse LU of the whole Jacobian (fill ~ N^1.3)
-is replaced by GMRES on the exact Jacobian action, preconditioned by one multigrid cycle
-that costs O(N):
+The discrete equations are :class:`fvsolver.solvers.full.FullProblem`'s residual, unchanged;
+the pseudo-time step (M/dtau - dR/dx) dx = R and its globalisation are
+:func:`fvsolver.solvers.full.pseudo_time`'s. One sweep of the scheme, applied to a right-hand
+side r of the step equation A dx = r (A = M/dtau - dR/dx from the coloured Jacobian), is, in
+residual-correction form (z = 0, then z += piece(r - A z) for each piece):
 
-- **Block step (smoother).** The unknowns and rows of one column j of the grid (u, w, p, s of
-  the column, v on its left face, the contact line at an end; x-, y-, z-momentum and
-  continuity rows of the same places, the flux constraint and the contact-line rows at the
-  ends) form a square block: the whole vertical coupling (vertical shear, hydrostatic and
-  non-hydrostatic pressure, the surface, continuity of the column) is solved exactly in
-  it, a local coupled projection. v is given to the column on the face's right so that
-  every block but the first holds a velocity that carries its column's net lateral flux (the
-  first holds the flux constraint instead: the sum of all continuity rows vanishes
-  identically). Blocks are visited in ``colours`` groups (j mod colours), the groups one
-  after another (multiplicative), the blocks of one group at once.
-- **Coarse grids (semi-coarsening in xi).** What the column blocks miss is the lateral
-  coupling (the surface, whose lateral slope drives the cross-stream flux that each
-  column's continuity must cancel, is an elliptic problem in xi). Columns are merged in
-  pairs: P interpolates every field linearly in xi (faces as vertex values, centres with
-  weights 3/4, 1/4), the coarse operator is Galerkin, P_rows^T A P (the flux-constraint row
-  is kept apart), down to 4 columns, where it is factorised. sigma is not coarsened: the
-  blocks hold whole columns.
+1. **momentum predictor**: per column and field, the sigma-line blocks dR_x/du, dR_y/dv,
+   dR_z/dw of A (M/dtau, a local pseudo-time step, on their diagonal): one banded solve per
+   column and field (:class:`LinePredictor`);
+2. **free surface and contact lines** (the barotropic mode): the depth-integrated continuity
+   of every column, the flux constraint and the kinematic contact-line rows, as a banded
+   1-D problem for s(y) bordered by the constraint and the two contact lines, solved
+   directly (:mod:`fvsolver.solvers.full.projection_surface`); then the predictor again;
+3. **pressure correction**: D K G phi = residual of continuity, K = 1/diag(predictor), by one
+   W-cycle of the numba pressure multigrid (:mod:`fvsolver.solvers.full.pressure_multigrid`,
+   kappa = K on the lattice; the rheology's p-dependence lagged); then the predictor again.
 
-:class:`MultigridLinear` has the interface of ``fvsolver.solvers.full.linear.Linear`` (``refresh``,
-``solve``, ``lu``, ``fresh``, counters), so that ``pseudo_time(..., linear=MultigridLinear)``
-uses it in place of the LU; :func:`solve_projection` is that call.
+Used as a stationary iteration this sweep is a SIMPLE-type fixed point whose factor is not
+bounded below 1 (measured, docs/projection.md); it is used as the preconditioner of GMRES on
+the exact (finite-difference) Jacobian action (:class:`ProjectionLinear`), so the fixed point
+is the coupled solution by construction.
 """
 
 from __future__ import annotations
@@ -42,200 +34,164 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from fvsolver.solvers.full.linear import Linear, jfnk_step
+from fvsolver.solvers.full.pressure_multigrid import PoissonMultigrid
 from fvsolver.solvers.full.problem import FullProblem
+from fvsolver.solvers.full.projection_surface import SurfaceSolve
 from fvsolver.solvers.full.stepping import pseudo_time
 
 
-# ---- layout of the unknowns and rows, per level (n rows in sigma, ny columns) -------------
-def _blocks(n, ny):
-    """(unknown blocks, row blocks): name -> (shape, offset), FullProblem's order."""
-    un = {"u": (n, ny), "v": (n, ny - 1), "w": (n - 1, ny), "p": (n, ny), "s": (1, ny),
-          "yl": (1, 1), "yr": (1, 1)}
-    rw = {"x": (n, ny), "y": (n, ny - 1), "z": (n, ny), "c": (n, ny), "edges": (1, 2)}
-    out = []
-    for d in (un, rw):
-        off, o = 0, {}
-        for name, shape in d.items():
-            o[name] = (shape, off)
-            off += shape[0] * shape[1]
-        out.append(o)
-    return out
+def velocity_layout(prob: FullProblem):
+    """(unknowns, rows, field id, column id) of the velocity unknowns u, v, w and their
+    momentum rows x, y, z, ordered field by field and, within a field, column by column
+    (k fastest): each line block is contiguous. The z-line of a column is closed by its top
+    half-cell row and the unknown it holds, p_top (the surface condition)."""
+    n, ny = prob.nsigma, prob.ny
+    rs = prob.row_slices()
+    cols, rows, fid, jid = [], [], [], []
+    for f, (name, rname, nk, nj) in enumerate((("u", "x", n, ny), ("v", "y", n, ny - 1),
+                                               ("w", "z", n - 1, ny))):
+        k, j = np.meshgrid(np.arange(nk), np.arange(nj), indexing="xy")  # j-major, k fastest
+        k, j = k.ravel(), j.ravel()
+        col = prob.offsets[name][0] + k * nj + j
+        row = rs[rname].start + k * nj + j
+        if name == "w":  # the top half cell's z-row holds p_top: it closes the w-line
+            k1, j1 = np.meshgrid(np.arange(n), np.arange(nj), indexing="xy")
+            k1, j1 = k1.ravel(), j1.ravel()
+            col = np.where(k1 < n - 1, prob.offsets["w"][0] + np.minimum(k1, n - 2) * nj + j1,
+                           prob.offsets["p"][0] + (n - 1) * nj + j1)
+            row = rs["z"].start + k1 * nj + j1
+            k, j = k1, j1
+        cols.append(col)
+        rows.append(row)
+        fid.append(np.full(k.size, f))
+        jid.append(j)
+    return (np.concatenate(cols), np.concatenate(rows), np.concatenate(fid),
+            np.concatenate(jid))
 
 
-def _columns(n, ny):
-    """The column (block) of every unknown and of every row."""
-    un, rw = _blocks(n, ny)
+class LinePredictor:
+    """The momentum predictor: the sigma-line blocks of A (same field, same column), one
+    banded LU (natural order: the blocks are contiguous and banded, so no fill outside the
+    band), and K = 1/diag of them."""
 
-    def centre(nk):
-        return np.tile(np.arange(ny), nk)
+    def __init__(self, prob: FullProblem, A: sp.csr_matrix):
+        self.cols, self.rows, fid, jid = velocity_layout(prob)
+        sub = A[self.rows][:, self.cols].tocoo()
+        keep = (fid[sub.row] == fid[sub.col]) & (jid[sub.row] == jid[sub.col])
+        m = self.cols.size
+        F = sp.csc_matrix((sub.data[keep], (sub.row[keep], sub.col[keep])), shape=(m, m))
+        self.diag = F.diagonal()
+        self.lu = spla.splu(F, permc_spec="NATURAL", diag_pivot_thresh=0.0)
+        self.size = prob.size
 
-    def face(nk):  # face j + 1/2 belongs to the column on its right
-        return np.tile(np.arange(1, ny), nk)
-
-    ucol = np.concatenate([centre(n), face(n), centre(n - 1), centre(n), np.arange(ny),
-                           [0], [ny - 1]])
-    rcol = np.concatenate([centre(n), face(n), centre(n), centre(n), [0, ny - 1]])
-    return ucol, rcol
-
-
-def interp_1d(nyc, faces):
-    """Linear interpolation in xi from nyc coarse to 2 nyc fine columns (centres), or between
-    their interior faces."""
-    ny = 2 * nyc
-    rows, cols, vals = [], [], []
-    if faces:  # fine face f (1..ny-1) from coarse faces F (1..nyc-1); boundary faces are 0
-        for f in range(1, ny):
-            for F, wgt in (((f // 2), 1.0),) if f % 2 == 0 else ((f // 2, 0.5), (f // 2 + 1, 0.5)):
-                if 1 <= F <= nyc - 1:
-                    rows.append(f - 1)
-                    cols.append(F - 1)
-                    vals.append(wgt)
-        return sp.csr_matrix((vals, (rows, cols)), shape=(ny - 1, nyc - 1))
-    for j in range(ny):
-        J = j // 2
-        other = J - 1 if j % 2 == 0 else J + 1
-        if 0 <= other < nyc:
-            rows += [j, j]
-            cols += [J, other]
-            vals += [0.75, 0.25]
-        else:
-            rows.append(j)
-            cols.append(J)
-            vals.append(1.0)
-    return sp.csr_matrix((vals, (rows, cols)), shape=(ny, nyc))
+    def solve(self, res_rows: np.ndarray) -> np.ndarray:
+        """Fl^-1 on the velocity rows of a full-size residual; a full-size correction."""
+        out = np.zeros(self.size)
+        out[self.cols] = self.lu.solve(res_rows[self.rows])
+        return out
 
 
-def _prolongations(n, nyc):
-    """(P_cols, P_rows): fine unknowns <- coarse unknowns and fine rows <- coarse rows."""
-    pc, pf = interp_1d(nyc, False), interp_1d(nyc, True)
-
-    def eye(m):
-        return sp.identity(m, format="csr")
-
-    p_cols = sp.block_diag([sp.kron(eye(n), pc), sp.kron(eye(n), pf), sp.kron(eye(n - 1), pc),
-                            sp.kron(eye(n), pc), pc, eye(1), eye(1)], format="lil")
-    c_rows = sp.kron(eye(n), pc, format="lil")
-    # the flux constraint (continuity row (0, 0)) is restricted to itself only
-    c_rows[0, :] = 0.0
-    c_rows[:, 0] = 0.0
-    c_rows[0, 0] = 1.0
-    p_rows = sp.block_diag([sp.kron(eye(n), pc), sp.kron(eye(n), pf), sp.kron(eye(n), pc),
-                            c_rows.tocsr(), eye(2)], format="csr")
-    return p_cols.tocsr(), p_rows
-
-
-@dataclass
-class Level:
-    """One level of a semi-coarsening hierarchy: the matrix, the smoother's groups
-    (rows, unknowns, LU of the block, A[rows]), the transfers (P: coarse -> fine unknowns,
-    R: fine rows -> coarse rows), or the LU of the coarsest matrix."""
-
-    A: sp.csr_matrix
-    groups: list
-    P: sp.csr_matrix | None = None
-    R: sp.csr_matrix | None = None
-    lu: object = None
+def lattice_kappa(prob: FullProblem, diag: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """kappa on the (2n+1, 2ny+1) half-cell lattice: 1/diag of the v-lines on the xi-faces,
+    of the w-lines on the sigma-faces (the top row's at the surface face), the other lattice
+    points by the mean of their lattice neighbours (coarse levels subsample the lattice)."""
+    n, ny = prob.nsigma, prob.ny
+    kinv = np.zeros(prob.size)
+    kinv[cols] = 1.0 / diag
+    f = prob.unpack(kinv)
+    kap = np.full((2 * n + 1, 2 * ny + 1), np.nan)
+    kap[1:2 * n:2, 2:2 * ny - 1:2] = f["v"]
+    kap[2:2 * n - 1:2, 1::2] = f["w"]
+    kap[2 * n, 1::2] = f["w"][-1]
+    kap[1:2 * n:2, 0] = f["v"][:, 0]
+    kap[1:2 * n:2, -1] = f["v"][:, -1]
+    kap[0, 1::2] = f["w"][0]
+    for _ in range(2):  # centres from faces, then corners from centres and faces
+        pad = np.pad(kap, 1, constant_values=np.nan)
+        nb = np.stack([pad[:-2, 1:-1], pad[2:, 1:-1], pad[1:-1, :-2], pad[1:-1, 2:]])
+        cnt = np.sum(np.isfinite(nb), axis=0)
+        mean = np.nansum(nb, axis=0) / np.maximum(cnt, 1)
+        fill = np.isnan(kap) & (cnt > 0)
+        kap[fill] = mean[fill]
+    return np.abs(kap)
 
 
-class SemiCoarsening:
-    """The cycle of a hierarchy of :class:`Level` (built by a subclass into ``levels``):
-    multiplicative group smoothing, the coarse correction once (V) or twice (W)."""
-
-    levels: list
-    pre: int = 1
-    post: int = 1
-    gamma: int = 1
-
-    @property
-    def nnz(self) -> int:
-        """Stored entries: matrices and factors (a memory measure)."""
-        tot = 0
-        for lev in self.levels:
-            tot += lev.A.nnz
-            for _, _, lu, _ in lev.groups:
-                tot += lu.L.nnz + lu.U.nnz
-            if lev.lu is not None:
-                tot += lev.lu.L.nnz + lev.lu.U.nnz
-        return tot
-
-    def _smooth(self, lev, x, b, order):
-        for c in order:
-            rows, cols, lu, a_rows = lev.groups[c]
-            x[cols] += lu.solve(b[rows] - a_rows @ x)
-
-    def _cycle(self, i, b):
-        lev = self.levels[i]
-        if lev.lu is not None:
-            return lev.lu.solve(b)
-        x = np.zeros_like(b)
-        order = list(range(len(lev.groups)))
-        for _ in range(self.pre):
-            self._smooth(lev, x, b, order)
-        for _ in range(self.gamma):  # W: the coarse correction twice
-            x += lev.P @ self._cycle(i + 1, lev.R @ (b - lev.A @ x))
-        for _ in range(self.post):
-            self._smooth(lev, x, b, order[::-1])
-        return x
-
-    def __call__(self, b):
-        return self._cycle(0, np.asarray(b, dtype=float))
+def lattice_surface(prob: FullProblem, x: np.ndarray):
+    """(L, b_by (2, 2ny+1), S (2ny+1)) of the state x, as the full solver's lattice."""
+    f = prob.unpack(x)
+    b, by = prob.lattice_columns(f["yl"], f["yr"])
+    s = f["s"]
+    S = np.empty(2 * prob.ny + 1)
+    S[1::2] = s
+    S[2:-1:2] = 0.5 * (s[:-1] + s[1:])
+    S[0], S[-1] = b[0], b[-1]
+    return float(f["yr"] - f["yl"]), np.stack([b, by]), S
 
 
-class ColumnMultigrid(SemiCoarsening):
-    """The preconditioner: one V-cycle of column-block smoothing and Galerkin semi-coarsening
-    in xi, for the matrix A (M/dtau - dR/dx) of an n x ny FullProblem."""
+class ProjectionSweep:
+    """One sweep of the scheme (module docstring) for the step matrix A at the state x: a
+    linear operator r -> z ~ A^-1 r, O(N) per application."""
 
-    def __init__(self, A, n, ny, colours=4, pre=1, post=1, min_ny=4, cycle="V"):
-        self.pre, self.post = pre, post
-        self.gamma = 2 if cycle == "W" else 1
-        self.levels = []
-        A = sp.csr_matrix(A)
-        while True:
-            lev = Level(A, [])
-            if ny % 2 or ny // 2 < min_ny:
-                lev.lu = spla.splu(A.tocsc())
-                self.levels.append(lev)
-                break
-            ucol, rcol = _columns(n, ny)
-            coo = A.tocoo()
-            same = rcol[coo.row] == ucol[coo.col]
-            bd = sp.csr_matrix((coo.data[same], (coo.row[same], coo.col[same])), shape=A.shape)
-            for c in range(colours):
-                rows = np.nonzero(rcol % colours == c)[0]
-                cols = np.nonzero(ucol % colours == c)[0]
-                sub = bd[rows][:, cols].tocsc()
-                lev.groups.append((rows, cols, spla.splu(sub), A[rows]))
-            p_cols, p_rows = _prolongations(n, ny // 2)
-            lev.P, lev.R = p_cols, p_rows.T.tocsr()
-            self.levels.append(lev)
-            A = (lev.R @ A @ lev.P).tocsr()
-            ny //= 2
+    def __init__(self, prob: FullProblem, x: np.ndarray, A, cycle: str = "W"):
+        self.prob = prob
+        self.A = sp.csr_matrix(A)
+        self.pred = LinePredictor(prob, self.A)
+        self.surface = SurfaceSolve(prob, x, self.A, self.pred)
+        L, b_by, S = lattice_surface(prob, x)
+        kap = lattice_kappa(prob, self.pred.diag, self.pred.cols)
+        self.poisson = PoissonMultigrid(prob.nsigma, prob.ny, L, prob.epsilon, b_by, S, kap,
+                                        cycle=cycle)
+        self.p = slice(*prob.offsets["p"])
+        self.c = prob.row_slices()["c"]
+
+    def pressure(self, res: np.ndarray) -> np.ndarray:
+        """The pressure correction from the continuity residual (row (0, 0), the constraint,
+        replaced by minus the sum of the others: the sum of all continuity rows of A is zero
+        identically)."""
+        n, ny = self.prob.nsigma, self.prob.ny
+        rc = res[self.c].reshape(n, ny).copy()
+        rc[0, 0] = 0.0
+        rc[0, 0] = -rc.sum()
+        phi = self.poisson.cycle(np.zeros((n, ny)), rc)
+        out = np.zeros(self.prob.size)
+        out[self.p] = phi.ravel()
+        return out
+
+    def __call__(self, r: np.ndarray) -> np.ndarray:
+        A = self.A
+        r = np.asarray(r, dtype=float)
+        z = self.pred.solve(r)
+        z += self.surface.correction(r - A @ z)
+        z += self.pred.solve(r - A @ z)
+        z += self.pressure(r - A @ z)
+        z += self.pred.solve(r - A @ z)
+        return z
 
 
-class MultigridLinear(Linear):
-    """Drop-in for ``fvsolver.solvers.full.linear.Linear``: GMRES on the exact
-    (finite-difference) Jacobian action, preconditioned by :class:`ColumnMultigrid` built from the
-    coloured Jacobian.
-    ``refresh`` assembles the Jacobian and builds the hierarchy; ``solve`` returns the step dx
-    of (M/dtau - dR/dx) dx = R, or None when GMRES ends above ``accept`` (the caller then
+class ProjectionLinear(Linear):
+    """Drop-in for ``fvsolver.solvers.full.linear.Linear``: GMRES(``max_krylov``) on the
+    exact Jacobian action, preconditioned by one :class:`ProjectionSweep` built from the
+    coloured Jacobian; ``solve`` returns None when GMRES ends above ``accept`` (the caller
     refreshes, or cuts dtau)."""
 
-    def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 60,
-                 rtol: float = 1e-4, accept: float = 0.1, colours: int = 4, pre: int = 1,
-                 post: int = 1, cycle: str = "V"):
+    def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 100,
+                 rtol: float = 1e-4, accept: float = 0.1, cycle: str = "W"):
         if not isinstance(prob, FullProblem):
-            raise TypeError("the projection preconditioner needs a FullProblem (whole domain)")
+            raise TypeError("the projection scheme needs a FullProblem (whole domain)")
         super().__init__(prob, mass, max_krylov=max_krylov, rtol=rtol, accept=accept)
-        self.cycle = dict(colours=colours, pre=pre, post=post, cycle=cycle)
+        self.cycle = cycle
         self.solves = 0
-        self.max_nnz = 0
+        self.x = None
+
+    def refresh(self, x, r, dtau):
+        self.x = x.copy()
+        super().refresh(x, r, dtau)
 
     def _factor(self, dtau):
         a = (sp.diags(self.mass / dtau) - self.jac).tocsr()
         try:
-            self.lu = ColumnMultigrid(a, self.prob.nsigma, self.prob.ny, **self.cycle)
-            self.max_nnz = max(self.max_nnz, self.lu.nnz)
-        except RuntimeError:  # a singular block or coarse matrix: the step is rejected
+            self.lu = ProjectionSweep(self.prob, self.x, a, cycle=self.cycle)
+        except RuntimeError:  # a singular line or surface matrix: the step is rejected
             self.lu = None
         self.dtau = dtau
         self.factorisations += 1
@@ -254,25 +210,24 @@ class MultigridLinear(Linear):
 
 @dataclass
 class ProjectionReport:
-    iterations: int  # accepted pseudo-time (Newton) steps
-    inner_iterations: int  # preconditioned GMRES iterations, all steps together
+    iterations: int  # accepted pseudo-time steps (outer)
+    inner_iterations: int  # GMRES iterations, all steps together (one sweep each)
     jacobians: int
-    preconditioners: int  # hierarchies built
+    preconditioners: int  # sweeps built (line LUs, surface matrix, pressure hierarchy)
     residual_history: list = field(default_factory=list)  # max |R| after each step
     wall_time_s: float = 0.0
-    max_stored_entries: int = 0  # largest hierarchy (matrices + factors), entries
 
 
 def solve_projection(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 100,
-                     dtau0: float = 1.0, callback=None, cycle: dict | None = None, **kw):
-    """Steady state of ``prob`` from ``x0`` by pseudo-time / Newton-Krylov steps with the
-    column-multigrid preconditioner. Returns (FullSolution, ProjectionReport); raises
+                     dtau0: float = 1.0, callback=None, options: dict | None = None, **kw):
+    """Steady state of ``prob`` from ``x0`` by pseudo-time steps, each solved by GMRES with
+    the projection sweep as preconditioner. Returns (FullSolution, ProjectionReport); raises
     SolverError as ``pseudo_time`` does."""
     t0 = time.perf_counter()
     made = []
 
     def factory(p, mass):
-        lin = MultigridLinear(p, mass, **(cycle or {}))
+        lin = ProjectionLinear(p, mass, **(options or {}))
         made.append(lin)
         return lin
 
@@ -282,5 +237,5 @@ def solve_projection(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_i
     rep = ProjectionReport(iterations=sol.iterations, inner_iterations=lin.krylov_iterations,
                            jacobians=lin.jacobians, preconditioners=lin.factorisations,
                            residual_history=[h[2] for h in sol.history],
-                           wall_time_s=time.perf_counter() - t0, max_stored_entries=lin.max_nnz)
+                           wall_time_s=time.perf_counter() - t0)
     return sol, rep

@@ -106,7 +106,7 @@ def pseudo_time(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: 
     accepted state (for checkpoints). ``krylov = False`` makes every step a direct solve with
     a fresh Jacobian; ``linear(prob, mass)`` makes the linear solver (default
     :class:`~fvsolver.solvers.full.linear.Linear`; same interface:
-    :class:`~fvsolver.solvers.full.projection.MultigridLinear`). At most ``max_iter``
+    :class:`~fvsolver.solvers.full.column_multigrid.MultigridLinear`). At most ``max_iter``
     tries (accepted and rejected steps together), so the work is bounded; ``STALL_TRIES``
     tries without a decrease of the RMS residual by ``1 - STALL_FACTOR`` end the solve as
     stalled. Raises SolverError naming the worst residual block, the step and ``stage``.
