@@ -12,7 +12,7 @@ from fvsolver.errors import InputError
 #: ``linear = "auto"`` takes SuperLU below this many rows (docs/linear-backends.md)
 AUTO_PARDISO_MIN_SIZE = 6000
 #: the linear solvers of the implicit steps
-LINEAR_SOLVERS = ("auto", "superlu", "pardiso", "multigrid")
+LINEAR_SOLVERS = ("auto", "superlu", "pardiso", "multigrid", "projection")
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ def one(case_dir, ny, n, method, out):
     from fvsolver.asymptotic.solution import solve_asymptotic
     from fvsolver.io.case import load_case
     from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time
-    from fvsolver.solvers.full.column_multigrid import solve_projection
+    from fvsolver.solvers.full.column_multigrid import solve_column_multigrid as solve_projection
 
     case = load_case(case_dir)
     asym = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)

@@ -182,8 +182,8 @@ def solver_paths():
     (ReducedProblem built), ``multigrid`` (multigrid linear solver), ``column`` (flat bed);
     ``whole`` when none of them."""
     import fvsolver.front.run as front_run
-    import fvsolver.solvers.full.continuation as cont
     import fvsolver.solvers.full.column_multigrid as proj
+    import fvsolver.solvers.full.continuation as cont
 
     seen: set[str] = set()
     saved = [(cont, "HalfProblem"), (cont, "ReducedProblem"), (proj, "MultigridLinear"),

@@ -183,8 +183,10 @@ def test_checkpoints_take_arrays_not_solver_modules():
 
 
 #: where a sparse factorisation may be called directly: the back-end interface itself, the
-#: multigrid preconditioner's coarse level and block smoothers, and the rectilinear oracle
+#: multigrid preconditioner's coarse level and block smoothers, the projection sweep's line and
+#: surface solves, and the rectilinear oracle
 DIRECT_SPLU = {"fvsolver.solvers.direct", "fvsolver.solvers.full.column_multigrid",
+               "fvsolver.solvers.full.projection", "fvsolver.solvers.full.projection_surface",
                "fvsolver.solvers.rectilinear.solver"}
 
 
@@ -217,7 +219,6 @@ UNREACHED = {
     "fvsolver.solvers.rectilinear.grid": "the rectilinear oracle",
     "fvsolver.solvers.rectilinear.solver": "the rectilinear oracle",
     # experiments that a solver may take up (docs/projection.md)
-    "fvsolver.solvers.full.pressure_multigrid": "pressure multigrid, until projection uses it",
     "fvsolver.solvers.full.pressure_multigrid_reference": "its NumPy reference (tests)",
     # script helpers (to move next to their scripts)
     "fvsolver.solvers.full.families": "scripts/fold_study.py and tests/test_arclength.py",

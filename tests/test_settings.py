@@ -53,14 +53,16 @@ def test_an_unknown_linear_solver_is_refused():
         SolverSettings(linear="umfpack")
 
 
-def test_method_projection_is_refused_until_the_pressure_correction_scheme_exists():
-    """The name is kept for the design's pressure-correction scheme: no other solver runs
-    under it; the message names the Newton-Krylov multigrid back-end instead."""
+def test_method_projection_runs_the_pressure_correction_linear_solver():
+    """method = "projection" is the full solver with the projection sweep for its steps
+    (docs/projection.md); another linear back-end with it is refused, naming the key."""
     from pathlib import Path
 
     from fvsolver.io.case import load_case
 
     root = Path(__file__).resolve().parents[1] / "cases" / "parabola-29deg"
-    with pytest.raises(InputError, match="linear = 'multigrid'") as err:
-        load_case(root, ["solver.method=projection"])
-    assert err.value.key == "solver.method"
+    case = load_case(root, ["solver.method=projection"])
+    assert case.method == "full" and case.solver_settings().linear == "projection"
+    with pytest.raises(InputError, match="allowed: 'auto'") as err:
+        load_case(root, ["solver.method=projection", "solver.linear=superlu"])
+    assert err.value.key == "solver.linear"

@@ -40,7 +40,7 @@ DICT_CASE = "<dict>"
 
 
 #: the [solver] methods that run the full solver
-FULL_METHODS = ("full", "auto")
+FULL_METHODS = ("full", "auto", "projection")
 
 
 @dataclass
@@ -110,7 +110,8 @@ class Case:
         s = self.settings.solver
         return SolverSettings(tol=s.tolerance, max_iter=s.max_iterations,
                               delta=s.regularisation, control=s.control, area=s.area,
-                              linear=s.linear, clustering=self.clustering)
+                              linear="projection" if s.method == "projection" else s.linear,
+                              clustering=self.clustering)
 
     def admissibility(self):
         """The laws' admissibility for the full problem (:mod:`fvsolver.model.wellposed`),
@@ -292,11 +293,10 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
     if solver["control"] == "flux" and "area" in solver:
         raise InputError(f"area = {solver['area']!r} is only used with control = 'area'",
                          key="solver.area")
-    if solver["method"] == "projection":
-        raise InputError("'projection' (a pressure-correction pseudo-time scheme) is not built "
-                         "yet (docs/projection.md); allowed: 'full', 'auto', 'asymptotic'. The "
-                         "Newton-Krylov solver with the column-block multigrid preconditioner "
-                         "is method = 'full' with linear = 'multigrid'", key="solver.method")
+    if solver["method"] == "projection" and solver["linear"] not in ("auto", "projection"):
+        raise InputError(f"linear = {solver['linear']!r} with method = 'projection' (which "
+                         "solves its steps by GMRES with the pressure-correction sweep); "
+                         "allowed: 'auto'", key="solver.linear")
     if channel_table["shape"] != "flat" and resolved["grid"]["ny"] < 4:
         raise InputError(f"{resolved['grid']['ny']} is not allowed; allowed: ny >= 4 "
                          "(ny = 1 only for the flat bed)", key="grid.ny")

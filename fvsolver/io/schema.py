@@ -51,8 +51,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     "solver": {
         "method": Spec("str", "full", choices=("full", "projection", "auto", "asymptotic",
                                              "transient"),
-                       doc="full: the coupled full solver; projection: refused until the "
-                           "pressure-correction scheme is built (docs/projection.md); auto: "
+                       doc="full: the coupled full solver; projection: the same equations, "
+                           "each step by GMRES with the pressure-correction sweep as "
+                           "preconditioner (docs/projection.md); auto: "
                            "full with the benchmarked defaults; transient: integrated in "
                            "physical time (docs/transient.md)"),
         "transient_start": Spec("str", "asymptotic", choices=("asymptotic", "rest"),

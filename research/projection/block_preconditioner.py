@@ -27,8 +27,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from surface_coarse import SurfaceCoarse  # research/projection/, beside this file
 
-from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.column_multigrid import Level, MultigridLinear, SemiCoarsening, interp_1d
+from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.stepping import pseudo_time
 
 

@@ -1,6 +1,6 @@
 """linear = "multigrid": the column-block step as a multigrid preconditioner of Newton-Krylov
-on the coupled discrete equations (docs/projection.md; not a pressure-correction scheme, and
-no longer run by method = "projection", which is refused until that scheme exists).
+on the coupled discrete equations (docs/projection.md; not a pressure-correction scheme:
+method = "projection" is fvsolver/solvers/full/projection.py).
 
 The discrete equations are those of :class:`fvsolver.solvers.full.FullProblem` (docs/numerics.md
 section 12), unchanged; the pseudo-time steps (M/dtau - dR/dx) dx = R and their
@@ -29,7 +29,7 @@ that costs O(N):
 
 :class:`MultigridLinear` has the interface of ``fvsolver.solvers.full.linear.Linear`` (``refresh``,
 ``solve``, ``lu``, ``fresh``, counters), so that ``pseudo_time(..., linear=MultigridLinear)``
-uses it in place of the LU; :func:`solve_projection` is that call.
+uses it in place of the LU; :func:`solve_column_multigrid` is that call.
 """
 
 from __future__ import annotations
@@ -253,7 +253,7 @@ class MultigridLinear(Linear):
 
 
 @dataclass
-class ProjectionReport:
+class ColumnMultigridReport:
     iterations: int  # accepted pseudo-time (Newton) steps
     inner_iterations: int  # preconditioned GMRES iterations, all steps together
     jacobians: int
@@ -263,10 +263,11 @@ class ProjectionReport:
     max_stored_entries: int = 0  # largest hierarchy (matrices + factors), entries
 
 
-def solve_projection(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 100,
-                     dtau0: float = 1.0, callback=None, cycle: dict | None = None, **kw):
+def solve_column_multigrid(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8,
+                           max_iter: int = 100, dtau0: float = 1.0, callback=None,
+                           cycle: dict | None = None, **kw):
     """Steady state of ``prob`` from ``x0`` by pseudo-time / Newton-Krylov steps with the
-    column-multigrid preconditioner. Returns (FullSolution, ProjectionReport); raises
+    column-multigrid preconditioner. Returns (FullSolution, ColumnMultigridReport); raises
     SolverError as ``pseudo_time`` does."""
     t0 = time.perf_counter()
     made = []
@@ -279,7 +280,7 @@ def solve_projection(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_i
     sol = pseudo_time(prob, x0, tol=tol, max_iter=max_iter, dtau0=dtau0, callback=callback,
                       linear=factory, **kw)
     lin = made[0]
-    rep = ProjectionReport(iterations=sol.iterations, inner_iterations=lin.krylov_iterations,
+    rep = ColumnMultigridReport(iterations=sol.iterations, inner_iterations=lin.krylov_iterations,
                            jacobians=lin.jacobians, preconditioners=lin.factorisations,
                            residual_history=[h[2] for h in sol.history],
                            wall_time_s=time.perf_counter() - t0, max_stored_entries=lin.max_nnz)

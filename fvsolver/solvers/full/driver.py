@@ -34,6 +34,10 @@ def linear_solver(name: str):
         from fvsolver.solvers.full.column_multigrid import MultigridLinear
 
         return MultigridLinear
+    if name == "projection":  # method = "projection" (docs/projection.md)
+        from fvsolver.solvers.full.projection import ProjectionLinear
+
+        return ProjectionLinear
     try:
         backend = name if name == "auto" else direct.resolve(name)  # auto: by matrix size
     except ValueError as exc:
@@ -197,9 +201,9 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
         I_char = rheology.characteristic_inertial_number(theta)
     asym = solve_asymptotic(channel, rheology, theta, epsilon, I_char)
     if symmetry is None:
-        symmetry = bool(channel.symmetric) and s.linear != "multigrid"
-    elif symmetry and s.linear == "multigrid":
-        raise InputError("linear = 'multigrid' solves the whole domain: it cannot be combined "
+        symmetry = bool(channel.symmetric) and s.linear not in ("multigrid", "projection")
+    elif symmetry and s.linear in ("multigrid", "projection"):
+        raise InputError(f"linear = {s.linear!r} solves the whole domain: it cannot be combined "
                          "with symmetry = True", key="solver.linear")
 
     def problem(nyy, nn, eps=epsilon, fr=froude, a="target"):
