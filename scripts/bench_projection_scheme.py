@@ -6,7 +6,8 @@ the two states. One process per entry.
     PYTHONPATH=. python scripts/bench_projection_scheme.py [--grids 32x8,64x16,128x32,256x64]
                                                            [--scene reference]
 
-Grids are ny x nsigma; the start is the asymptotic state, tol = 1e-8 (max |R|).
+Grids are ny x nsigma; the start is the asymptotic state, tol = 1e-8 (max |R|); each process
+first solves 16 x 4 with the same method, untimed (numba loads, first calls).
 """
 
 from __future__ import annotations
@@ -33,6 +34,12 @@ def one(method: str, ny: int, n: int, scene: str, save: str) -> dict:
     from fvsolver.solvers.full import pseudo_time
     from fvsolver.solvers.full.projection import ProjectionSweep, solve_projection
 
+    # warm-up (numba cache loads, first calls), untimed: the same method on 16 x 4
+    warm, w0 = scene_problem(scene, 16, 4)
+    if method == "coupled":
+        pseudo_time(warm, w0, tol=1e-8, max_iter=100)
+    else:
+        solve_projection(warm, w0, tol=1e-8, max_iter=100)
     prob, x0 = scene_problem(scene, ny, n)
     t0 = time.perf_counter()
     row = {"grid": f"{ny}x{n}", "unknowns": prob.size, "method": method}

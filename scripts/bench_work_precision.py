@@ -13,7 +13,9 @@ solve on 16x4 first). ``coupled``: the default method (grid sequence, half domai
 JFNK steps preconditioned by the last LU) with SuperLU; ``coupled-pardiso``: the same with PARDISO;
 ``newton-lu``: one grid, a fresh Jacobian and LU every step (the yardstick); ``projection``
 (the key kept for the csv's rows): the coupled equations with multigrid-preconditioned GMRES
-steps (``linear = "multigrid"``, whole domain; not a pressure-correction scheme): the
+steps (``linear = "multigrid"``, whole domain; not a pressure-correction scheme);
+``pressure-correction``: ``method = "projection"`` (GMRES preconditioned by the
+pressure-correction sweep, whole domain): the
 solver's wall time (median of ``--repeats``), the whole-process peak memory
 (ru_maxrss), the pseudo-time steps on the final grid, and the quantities of interest: the wetted
 width, the depth at the centre of the section, the fitted s_y/b_y. Errors are against the finest
@@ -45,9 +47,11 @@ VARIANTS = {"coupled": {"linear": "superlu"},
             "coupled-pardiso": {"linear": "pardiso"},
             "newton-lu": {"sequence": False, "krylov": False, "dtau0": 1e3,
                           "linear": "superlu"},
-            "projection": {"linear": "multigrid"}}
+            "projection": {"linear": "multigrid"},
+            "pressure-correction": {"linear": "projection"}}
 LABELS = {"coupled": "coupled, SuperLU", "coupled-pardiso": "coupled, PARDISO",
-          "newton-lu": "Newton-LU (yardstick)", "projection": "Newton-Krylov, column multigrid"}
+          "newton-lu": "Newton-LU (yardstick)", "projection": "Newton-Krylov, column multigrid",
+          "pressure-correction": "Newton-Krylov, pressure-correction sweep"}
 GRIDS = ["16x4", "32x8", "64x16", "128x32", "256x64"]
 FIELDS = ["scene", "variant", "grid", "N", "status", "wall_s", "wall_min_s", "steps",
           "peak_mb", "width", "depth", "r_fit", "residual", "error"]

@@ -174,7 +174,7 @@ class ProjectionLinear(Linear):
     coloured Jacobian; ``solve`` returns None when GMRES ends above ``accept`` (the caller
     refreshes, or cuts dtau)."""
 
-    def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 100,
+    def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 300,
                  rtol: float = 1e-4, accept: float = 0.1, cycle: str = "W"):
         if not isinstance(prob, FullProblem):
             raise TypeError("the projection scheme needs a FullProblem (whole domain)")
