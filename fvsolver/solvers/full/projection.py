@@ -81,7 +81,7 @@ class LinePredictor:
         m = self.cols.size
         F = sp.csc_matrix((sub.data[keep], (sub.row[keep], sub.col[keep])), shape=(m, m))
         self.diag = F.diagonal()
-        self.lu = spla.splu(F, permc_spec="NATURAL", diag_pivot_thresh=0.0)
+        self.lu = spla.splu(F, permc_spec="NATURAL")
         self.size = prob.size
 
     def solve(self, res_rows: np.ndarray) -> np.ndarray:
