@@ -18,10 +18,9 @@ residual-correction form (z = 0, then z += piece(r - A z) for each piece):
    W-cycle of the numba pressure multigrid (:mod:`fvsolver.solvers.full.pressure_multigrid`,
    kappa = K on the lattice; the rheology's p-dependence lagged); then the predictor again.
 
-Used as a stationary iteration this sweep is a SIMPLE-type fixed point whose factor is not
-bounded below 1 (measured, docs/projection.md); it is used as the preconditioner of GMRES on
-the exact (finite-difference) Jacobian action (:class:`ProjectionLinear`), so the fixed point
-is the coupled solution by construction.
+As a stationary iteration this SIMPLE-type sweep diverges (measured, docs/projection.md);
+it is used as the preconditioner of GMRES on the exact (finite-difference) Jacobian action
+(:class:`ProjectionLinear`), so the fixed point is the coupled solution by construction.
 """
 
 from __future__ import annotations
