@@ -185,8 +185,10 @@ def test_checkpoints_take_arrays_not_solver_modules():
 
 
 #: where a sparse factorisation may be called directly: the back-end interface itself, the
-#: multigrid preconditioner's coarse level and block smoothers, and the rectilinear oracle
-DIRECT_SPLU = {"fvsolver.solvers.direct", "fvsolver.solvers.full.projection",
+#: multigrid preconditioner's coarse level and block smoothers, the projection sweep's line and
+#: surface solves, and the rectilinear oracle
+DIRECT_SPLU = {"fvsolver.solvers.direct", "fvsolver.solvers.full.column_multigrid",
+               "fvsolver.solvers.full.projection", "fvsolver.solvers.full.projection_surface",
                "fvsolver.verification.rectilinear.solver"}
 
 
@@ -217,7 +219,6 @@ VERIFICATION = "fvsolver.verification"
 #: point, sit in the verification place, or be declared here with its reason.
 UNREACHED = {
     # experiments that a solver may take up (docs/projection.md)
-    "fvsolver.solvers.full.pressure_multigrid": "pressure multigrid, until projection uses it",
     "fvsolver.solvers.full.pressure_multigrid_reference": "its NumPy reference (tests)",
     # script helpers (to move next to their scripts)
     "fvsolver.solvers.full.families": "scripts/fold_study.py and tests/test_arclength.py",
