@@ -24,7 +24,8 @@ from fvsolver.solvers.full.transient import TransientSettings, integrate
 
 
 def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
-        clustering: float | None = None):
+        clustering: float | None = None, rtol: float = 1e-4, dt_max: float = np.inf,
+        tag_extra: str = ""):
     start_file = start
     sets = {"flow.froude": fr, "grid.ny": ny, "grid.nsigma": n}
     if clustering is not None:
@@ -52,7 +53,8 @@ def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
     t0 = time.perf_counter()
     status, why = "?", ""
     try:
-        r = integrate(prob, x0, TransientSettings(t_end=t_end, max_wall_time_s=wall),
+        r = integrate(prob, x0, TransientSettings(t_end=t_end, max_wall_time_s=wall,
+                                                  rtol=rtol, dt_max=dt_max),
                       on_step=on_step)
         status = r.status
     except SolverError as exc:
@@ -62,6 +64,7 @@ def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
     keys = list(series[-1][1])
     if start_file is not None:
         tag += "-from-steady"
+    tag += tag_extra
     np.savez(out / f"{tag}.npz", t=[s[0] for s in series], x=last[0],
              **{k: [s[1].get(k, np.nan) for s in series] for k in keys})
     figure(out / f"{tag}.png", series, f"reference scene, Fr = {fr:g}, {ny} x {n} (ny x nsigma)")
@@ -122,6 +125,9 @@ def main():
     ap.add_argument("--wall", type=float, default=300.0)
     ap.add_argument("--chain", action="store_true", help="start every Froude number after "
                     "the first from the first one's final state (its steady state)")
+    ap.add_argument("--rtol", type=float, default=1e-4, help="local error tolerance")
+    ap.add_argument("--dt-max", type=float, default=np.inf, help="the largest time step")
+    ap.add_argument("--tag", default="", help="appended to each run's file names")
     ap.add_argument("--clustering", type=float, default=None,
                     help="[grid] clustering (default: the case's)")
     ap.add_argument("--start", default=None, help="NPZ{grid} of a steady state to start from "
@@ -139,8 +145,10 @@ def main():
             start = Path(a.start.replace("{grid}", g)) if a.start else None
             if a.chain and fr != a.froude[0]:  # from the first Froude number's final state
                 start = out / f"fr{a.froude[0]:g}-{ny}x{n}.npz"
-            rows.append(run(a.case, fr, ny, n, a.t_end, a.wall, out, start, a.clustering))
+            rows.append(run(a.case, fr, ny, n, a.t_end, a.wall, out, start, a.clustering,
+                            a.rtol, a.dt_max, a.tag))
     name = "summary-from-steady.json" if (a.start or a.chain) else "summary.json"
+    name = name.replace(".json", f"{a.tag}.json")
     (out / name).write_text(json.dumps(rows, indent=1))
 
 

@@ -114,6 +114,20 @@ def test_small_perturbation_decays_at_the_slowest_eigenvalue(scene):
     assert rate == pytest.approx(mu[0].real, rel=1e-3)
 
 
+def test_sparse_eigenvalues_with_the_physical_mass_equal_dense_qz(scene):
+    """The shift-invert eigenvalues nearest zero of J v = mu M_eff v (M_eff not symmetric)
+    equal the dense QZ ones. ARPACK's generalized shift-invert mode, which needs M symmetric,
+    returned spurious ones with Re mu > 0 here (docs/transient.md)."""
+    _, prob, _, xs = scene
+    mass = physical_mass(prob, xs)
+    sparse = stability(prob, xs, mass=mass)
+    dense = stability(prob, xs, dense=True, mass=mass)
+    dense = dense[np.argsort(np.abs(dense))][:4]
+    for mu in dense:
+        assert np.min(np.abs(sparse - mu)) < 1e-8 * abs(mu), (mu, sparse)
+    assert sparse[0].real < 0
+
+
 def test_temporal_self_convergence_is_second_order(scene):
     """Constant steps T/5 ... T/40 from a steady state with a smooth bump in u (consistent:
     u enters no constraint under area control): successive differences fall by ~4."""

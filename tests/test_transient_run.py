@@ -24,6 +24,7 @@ def test_transient_run_to_t_end_then_resume_to_steady(tmp_path):
         assert ds["t"].cartesian_axis == "T" and ds["t"].units == "1"
         assert ds["u"].dimensions == ("t", "sigma", "xi")
     assert t1[0] == 0.0 and t1[-1] == pytest.approx(5.0, rel=1e-12)
+    _cf_clean(out / "transient.nc")
     assert np.all(np.diff(t1) > 0)
     rc = main(["run", "cases/parabola-29deg", *SETS, "--out", str(out), "--resume"])
     assert rc == 0
@@ -34,6 +35,19 @@ def test_transient_run_to_t_end_then_resume_to_steady(tmp_path):
     assert res[-1] <= 1e-8
     with netCDF4.Dataset(out / "solution.nc") as ds:
         assert ds.solver.startswith("transient")
+
+
+def _cf_clean(path):
+    """Every check of every weight of the CF-1.11 checker passes: no error, no warning."""
+    runner = pytest.importorskip("compliance_checker.runner")
+    suite = runner.CheckSuite()
+    suite.load_all_available_checkers()
+    groups, errors = suite.run_all(suite.load_dataset(str(path)), ["cf:1.11"],
+                                   skip_checks=[])["cf:1.11"]
+    assert not errors, errors
+    failed = [(r.weight, r.name, r.msgs) for r in groups
+              if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
+    assert failed == [], failed
 
 
 def test_transient_resume_without_a_file_is_exit_2(tmp_path):

@@ -80,8 +80,12 @@ class TransientFile:
             v.long_name, v.units, v.cartesian_axis = "wetted-width coordinate xi", "1", "X"
             v[:] = self.prob.xi_centres
             v = ds.createVariable("sigma", "f8", ("sigma",))
-            v.long_name, v.units, v.cartesian_axis, v.positive = (
-                "terrain-following coordinate sigma = (z - b)/(s - b)", "1", "Z", "up")
+            # no "positive": with it the CF checker reads sigma as Z and then wants xi, a
+            # dimension it cannot place, left of it (the one warning it gave); solution.nc's
+            # sigma is written the same way
+            v.long_name, v.units, v.cartesian_axis = (
+                "terrain-following coordinate sigma = (z - b)/(s - b)", "1", "Z")
+            v.comment = "0 on the base, 1 on the free surface (upward)"
             v[:] = (np.arange(n) + 0.5) / n
             for name, long_name in (("y", "cross-stream position of the column centres, in "
                                      "units of W"), ("s", "free-surface height, in units of H"),

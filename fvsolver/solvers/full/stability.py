@@ -5,9 +5,9 @@ Stability (:func:`stability`) is that of the pseudo-time dynamics M x_tau = R(x)
 perturbation grows like exp(mu tau) with J v = mu M v, M = 1 on the momentum rows and 0 on
 the constraint rows (continuity, top pressure rows, contact lines, flux), so infinite mu
 belong to the constraints. Sign convention: a state is stable when every finite mu has
-negative real part. The eigenvalues nearest zero are found by shift-invert (scipy's eigs,
-sigma = 0) on the sparse whole-domain J, so asymmetric modes count even when the branch is
-followed on the symmetric half. "Stable" here means: the slow modes, the k eigenvalues
+negative real part. The eigenvalues nearest zero are found by shift-invert (ARPACK on the
+standard problem of (J - sigma M)^-1 M, sigma = 0) on the sparse whole-domain J, so
+asymmetric modes count even when the branch is followed on the symmetric half. "Stable" here means: the slow modes, the k eigenvalues
 nearest zero (those that cross zero at a fold), all have Re mu < 0. The pencil is of index 2
 (incompressibility): besides the infinite eigenvalues its dense spectrum holds, at every Fr
 (0 included), a few large eigenvalues |mu| ~ 1e4 with Re mu > 0 whose eigenvectors lie
@@ -86,11 +86,25 @@ def stability(prob, x, k: int = 6, sigma: float = 0.0, dense: bool = False,
 
 
 def _shift_invert(jac, m, k, sigma):
+    """The k eigenvalues of J v = mu M v nearest sigma: the standard eigenproblem of
+    OP = (J - sigma M)^-1 M (eigenvalues 1/(mu - sigma)) by ARPACK, mu = sigma + 1/nu.
+
+    Not ARPACK's generalized shift-invert mode (``eigs(J, M=M, sigma=...)``): that mode
+    orthogonalises in the M inner product and needs M symmetric positive semi-definite. The
+    pseudo-time mass is (diagonal, 0 or 1); the transient's physical mass is not symmetric
+    (the grid-velocity terms and dR/domega Omega), and with it the generalized mode returned
+    spurious eigenvalues (+1.2e-4 on 32 x 8 at Fr = 4 where dense QZ and this operator give
+    -2.17e-3 +- 9.3e-4 i; docs/transient.md)."""
     shift = sigma
     for _ in range(3):  # exactly singular at the shift (a fold): move it slightly
         try:
-            return spla.eigs(jac, k=k, M=m, sigma=shift, which="LM",
-                             return_eigenvectors=False, tol=1e-10, maxiter=5000)
+            lu = spla.splu((jac - shift * m).tocsc())
         except RuntimeError:
             shift = shift + 1e-6 * (1.0 + abs(shift))
+            continue
+        op = spla.LinearOperator(jac.shape, matvec=lambda v, lu=lu: lu.solve(np.asarray(m @ v)),
+                                 dtype=float)
+        nu = spla.eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-10,
+                       maxiter=5000)
+        return shift + 1.0 / nu
     raise SolverError("shift-invert eigensolver failed")

@@ -140,14 +140,17 @@ def _extrapolate(ts, xs, t):
 
 
 def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | None = None,
-              t0: float = 0.0, on_step=None, past: list | None = None) -> TransientResult:
+              t0: float = 0.0, on_step=None, past: list | None = None,
+              forcing=None) -> TransientResult:
     """Integrate M(x) x' = R(x, Omega x') from (t0, x0) until steady, t_end, or a limit.
 
     ``on_step(t, x, dt, info)`` hears every accepted step (info: steps, residual, rejected,
     status; returning a reason string stops the run with SolverStopped). ``past``: earlier
     (t, x) of a resumed run (the BDF2 history; the start is then not made consistent).
     Raises SolverError (steps exhausted, no step converges) or SolverStopped (wall time),
-    with the last accepted state as ``solution``.
+    with the last accepted state as ``solution``. ``forcing(t)``: time-dependent momentum
+    sources {"x", "y", "z"} (manufactured solutions), set as ``prob.sources`` at each
+    step's new time.
     """
     s = settings or TransientSettings()
     t_wall = time.perf_counter()
@@ -184,6 +187,8 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
 
     def step(ts, xs, t_new, polish):
         """x at t_new from the history (ts, xs), or None when Newton fails."""
+        if forcing is not None:
+            prob.sources = forcing(t_new)
         alpha, c = bdf_coefficients(ts, t_new)
         beta = sum(ci * xi for ci, xi in zip(c, xs[-len(c):]))
         xp = _extrapolate(ts[-3:], xs[-3:], t_new) if len(ts) >= 2 else xs[-1].copy()
@@ -237,6 +242,8 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
         newton.lu = None  # the next step refreshes
         return sol.x
 
+    if forcing is not None:
+        prob.sources = forcing(t0)
     res = float(np.max(np.abs(prob.residual(x))))
     while True:
         if res <= s.tol:
