@@ -9,11 +9,11 @@ negative real part. The eigenvalues nearest zero are found by shift-invert (ARPA
 standard problem of (J - sigma M)^-1 M, sigma = 0) on the sparse whole-domain J, so
 asymmetric modes count even when the branch is followed on the symmetric half. "Stable"
 here means: the slow modes, the k eigenvalues nearest zero (those that cross zero at a
-fold), all have Re mu < 0. The pencil is of index 2 (incompressibility): besides the infinite eigenvalues its dense spectrum holds, at every Fr
-(0 included), a few large eigenvalues |mu| ~ 1e4 with Re mu > 0 whose eigenvectors lie
-almost wholly in p, s and the contact lines (|M v| ~ 1e-4 |v|), artefacts of the algebraic
-treatment of the surface (docs/fold-study.md); implicit steps with large dtau damp them, and
-they are not counted.
+fold), all have Re mu < 0. The pencil is of index 2 (incompressibility): besides the
+infinite eigenvalues its dense spectrum holds, at every Fr (0 included), a few large
+eigenvalues |mu| ~ 1e4 with Re mu > 0 whose eigenvectors lie almost wholly in p, s and the
+contact lines (|M v| ~ 1e-4 |v|), artefacts of the algebraic treatment of the surface
+(docs/fold-study.md); implicit steps with large dtau damp them, and they are not counted.
 """
 
 from __future__ import annotations
