@@ -25,7 +25,7 @@ from fvsolver.solvers.full.transient import TransientSettings, integrate
 
 def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
         clustering: float | None = None, rtol: float = 1e-4, dt_max: float = np.inf,
-        tag_extra: str = ""):
+        tag_extra: str = "", dt0: float = 1e-3):
     start_file = start
     sets = {"flow.froude": fr, "grid.ny": ny, "grid.nsigma": n}
     if clustering is not None:
@@ -54,7 +54,7 @@ def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
     status, why = "?", ""
     try:
         r = integrate(prob, x0, TransientSettings(t_end=t_end, max_wall_time_s=wall,
-                                                  rtol=rtol, dt_max=dt_max),
+                                                  rtol=rtol, dt_max=dt_max, dt0=dt0),
                       on_step=on_step)
         status = r.status
     except SolverError as exc:
@@ -127,6 +127,7 @@ def main():
                     "the first from the first one's final state (its steady state)")
     ap.add_argument("--rtol", type=float, default=1e-4, help="local error tolerance")
     ap.add_argument("--dt-max", type=float, default=np.inf, help="the largest time step")
+    ap.add_argument("--dt0", type=float, default=1e-3, help="the first time step")
     ap.add_argument("--tag", default="", help="appended to each run's file names")
     ap.add_argument("--clustering", type=float, default=None,
                     help="[grid] clustering (default: the case's)")
@@ -146,7 +147,7 @@ def main():
             if a.chain and fr != a.froude[0]:  # from the first Froude number's final state
                 start = out / f"fr{a.froude[0]:g}-{ny}x{n}.npz"
             rows.append(run(a.case, fr, ny, n, a.t_end, a.wall, out, start, a.clustering,
-                            a.rtol, a.dt_max, a.tag))
+                            a.rtol, a.dt_max, a.tag, a.dt0))
     name = "summary-from-steady.json" if (a.start or a.chain) else "summary.json"
     name = name.replace(".json", f"{a.tag}.json")
     (out / name).write_text(json.dumps(rows, indent=1))
