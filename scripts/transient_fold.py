@@ -25,7 +25,7 @@ from fvsolver.solvers.full.transient import TransientSettings, integrate
 
 def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
         clustering: float | None = None, rtol: float = 1e-4, dt_max: float = np.inf,
-        tag_extra: str = "", dt0: float = 1e-3):
+        tag_extra: str = "", dt0: float = 1e-3, error_norm: str = "rms"):
     start_file = start
     sets = {"flow.froude": fr, "grid.ny": ny, "grid.nsigma": n}
     if clustering is not None:
@@ -54,7 +54,8 @@ def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
     status, why = "?", ""
     try:
         r = integrate(prob, x0, TransientSettings(t_end=t_end, max_wall_time_s=wall,
-                                                  rtol=rtol, dt_max=dt_max, dt0=dt0),
+                                                  rtol=rtol, dt_max=dt_max, dt0=dt0,
+                                                  error_norm=error_norm),
                       on_step=on_step)
         status = r.status
     except SolverError as exc:
@@ -87,14 +88,14 @@ def extra(prob, x, d):
 
 
 def late_figure(out: Path, tags: list[str], path: Path) -> Path:
-    """Contact lines, edge and centre velocity and max |v| against linear time, one column
-    per run (the .npz files of earlier runs)."""
+    """Contact lines, edge and centre velocity, max |v| and the time step against linear
+    time, one column per run (the .npz files of earlier runs)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(3, len(tags), figsize=(4 * len(tags), 7), squeeze=False)
+    fig, ax = plt.subplots(4, len(tags), figsize=(4 * len(tags), 9), squeeze=False)
     for i, tag in enumerate(tags):
         d = np.load(out / f"{tag}.npz")
         t = d["t"]
@@ -104,7 +105,9 @@ def late_figure(out: Path, tags: list[str], path: Path) -> Path:
         ax[1, i].semilogy(t, d["u_edge"], label="max u, edge columns")
         ax[1, i].semilogy(t, d["u_centre"], label="max u, centre column")
         ax[2, i].semilogy(t, d["max_abs_v"], label="max |v|")
-        ax[2, i].set_xlabel("t (units of H/U)")
+        if "dt" in d and len(d["dt"]) == len(t):
+            ax[3, i].semilogy(t[1:], d["dt"][1:], label="time step")
+        ax[3, i].set_xlabel("t (units of H/U)")
         for a in ax[:, i]:
             a.legend(fontsize=7)
     fig.tight_layout()
@@ -128,6 +131,8 @@ def main():
     ap.add_argument("--rtol", type=float, default=1e-4, help="local error tolerance")
     ap.add_argument("--dt-max", type=float, default=np.inf, help="the largest time step")
     ap.add_argument("--dt0", type=float, default=1e-3, help="the first time step")
+    ap.add_argument("--error-norm", default="rms", choices=("rms", "max"),
+                    help="the norm of the local error estimate")
     ap.add_argument("--tag", default="", help="appended to each run's file names")
     ap.add_argument("--clustering", type=float, default=None,
                     help="[grid] clustering (default: the case's)")
@@ -137,7 +142,7 @@ def main():
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     if a.late_figure:
-        print(late_figure(out, a.late_figure, out / "late.png"))
+        print(late_figure(out, a.late_figure, out / f"late{a.tag}.png"))
         return
     rows = []
     for g in a.grids:
@@ -147,7 +152,7 @@ def main():
             if a.chain and fr != a.froude[0]:  # from the first Froude number's final state
                 start = out / f"fr{a.froude[0]:g}-{ny}x{n}.npz"
             rows.append(run(a.case, fr, ny, n, a.t_end, a.wall, out, start, a.clustering,
-                            a.rtol, a.dt_max, a.tag, a.dt0))
+                            a.rtol, a.dt_max, a.tag, a.dt0, a.error_norm))
     name = "summary-from-steady.json" if (a.start or a.chain) else "summary.json"
     name = name.replace(".json", f"{a.tag}.json")
     (out / name).write_text(json.dumps(rows, indent=1))

@@ -184,3 +184,18 @@ def test_fr2_at_64x16_ends_at_the_steady_solvers_state():
     f, g = prob.unpack(r.x), steady.state
     assert abs((f["yr"] - f["yl"]) / (g["yr"] - g["yl"]) - 1) < 1e-6
     assert np.max(np.abs(f["u"] - g["u"])) < 1e-6 * np.max(np.abs(g["u"]))
+
+
+def test_fr10_from_the_asymptotic_state_the_first_step_converges():
+    """At Fr = 10 the first step from the asymptotic state projects its velocities with a
+    pressure impulse ~ Fr^2 / dt: the default 1e-3 fails at every smaller dt; the one retry
+    at dt = 0.1 converges (docs/transient.md, the DEM-like scene)."""
+    c = load_case("cases/parabola-29deg", {"grid.ny": NY, "grid.nsigma": NS, "flow.froude": 10})
+    args = (c.channel, c.rheology, c.theta, c.epsilon, 10.0, c.I_char, NS, NY)
+    start = FullProblem(*args, clustering=c.clustering)
+    x0 = initial_state(start, solve_asymptotic(c.channel, c.rheology, c.theta, c.epsilon,
+                                               c.I_char))
+    prob = FullProblem(*args, control="area", area=start.area_of(x0), clustering=c.clustering)
+    r = integrate(prob, x0, TransientSettings(t_end=1.0))
+    assert r.status == "t_end" and r.counts["first_retry"] == 1
+    assert abs(prob.area_of(r.x) - prob.area) < 1e-13

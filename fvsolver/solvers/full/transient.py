@@ -34,6 +34,8 @@ NEWTON_MAX, NEWTON_TOL, NEWTON_DIVERGE = 12, 0.05, 0.9
 #: a step whose error estimate is below this (in units of the tolerance) is slow: the next
 #: one is solved to the steady tolerance
 POLISH_ERR = 0.05
+#: the first step tried once more at this size when the first one fails (docs/transient.md)
+FIRST_RETRY = 0.1
 #: refactor when alpha moved by more than this fraction since the factorisation
 ALPHA_DRIFT = 0.3
 
@@ -44,7 +46,9 @@ class TransientSettings:
     (relative, weighted by the unknowns' scales); ``dt0``: the first step; ``fixed_dt``:
     constant steps, no error control (convergence studies); ``tol``: the steady residual at
     which the run ends as steady; ``max_steps``; ``max_wall_time_s``; ``backend``: the sparse
-    direct back-end."""
+    direct back-end; ``error_norm``: "rms" (the weighted RMS over the differential
+    unknowns) or "max" (their largest weighted error: a few thin edge cells cannot hide in
+    the mean)."""
 
     t_end: float = math.inf
     rtol: float = 1e-4
@@ -55,6 +59,7 @@ class TransientSettings:
     max_steps: int = 100000
     max_wall_time_s: float = math.inf
     backend: str = "auto"
+    error_norm: str = "rms"
 
 
 @dataclass
@@ -265,6 +270,15 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
         xn, xp = step(hist_t, hist_x, t + h, polish)
         if xn is None and steps == 0 and len(hist_t) == 1:
             xn, xp = first_step(hist_x[-1], t + h - hist_t[-1]), hist_x[-1]
+        if xn is None and steps == 0 and len(hist_t) == 1 and not s.fixed_dt \
+                and h < FIRST_RETRY and not counts.get("first_retry"):
+            # an inconsistent start (the asymptotic state at large Fr): the first step
+            # projects the velocities with a pressure impulse ~ Fr^2 (divergence) / h, which a
+            # smaller step makes larger; try a larger first step once before shrinking
+            counts["rejected"] += 1
+            counts["first_retry"] = 1
+            h = FIRST_RETRY
+            continue
         if xn is None:
             if s.fixed_dt:
                 raise fail(f"Newton did not converge at the fixed step {h:g}")
@@ -278,7 +292,8 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
             k = error_factor(hist_t, t + h)
             e = k * (xn - xp)
             sc = s.rtol * prob.scales(xn)
-            err = float(np.sqrt(np.mean((e[diff] / sc[diff]) ** 2)))
+            we = np.abs(e[diff] / sc[diff])
+            err = float(np.max(we) if s.error_norm == "max" else np.sqrt(np.mean(we**2)))
             if err > 1.0:
                 counts["rejected"] += 1
                 h *= max(MIN_RATIO, SAFETY * err ** (-1 / 3))
