@@ -88,3 +88,13 @@ def test_every_field_is_second_order_in_time_at_smaller_steps(mms):
     orders = _orders(prob, runs)
     for f in FIELDS:
         assert orders[f][0] >= 1.85, (f, orders)
+
+
+def test_the_transient_manufactured_cache_is_current():
+    """tests/data/mms_transient_generated.json is generated from tests/mms_transient.py and
+    tests/mms_full.py; if this fails, run `PYTHONPATH=. python tests/data/make_mms_full.py`."""
+    import json
+
+    from .mms_transient import CACHE, fingerprint
+
+    assert json.loads(CACHE.read_text())["fingerprint"] == fingerprint()
