@@ -24,6 +24,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from fvsolver.errors import SolverError
+from fvsolver.solvers import direct
 from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.problem import FullProblem
 
@@ -98,8 +99,8 @@ def _shift_invert(jac, m, k, sigma):
     shift = sigma
     for _ in range(3):  # exactly singular at the shift (a fold): move it slightly
         try:
-            lu = spla.splu((jac - shift * m).tocsc())
-        except RuntimeError:
+            lu = direct.factorize(jac - shift * m, "superlu")
+        except direct.SingularMatrix:
             shift = shift + 1e-6 * (1.0 + abs(shift))
             continue
         op = spla.LinearOperator(jac.shape, matvec=lambda v, lu=lu: lu.solve(np.asarray(m @ v)),
