@@ -114,6 +114,20 @@ def test_small_perturbation_decays_at_the_slowest_eigenvalue(scene):
     assert rate == pytest.approx(mu[0].real, rel=1e-3)
 
 
+def test_sparse_eigenvalues_with_the_physical_mass_equal_dense_qz(scene):
+    """The shift-invert eigenvalues nearest zero of J v = mu M_eff v (M_eff not symmetric)
+    equal the dense QZ ones. ARPACK's generalized shift-invert mode, which needs M symmetric,
+    returned spurious ones with Re mu > 0 here (docs/transient.md)."""
+    _, prob, _, xs = scene
+    mass = physical_mass(prob, xs)
+    sparse = stability(prob, xs, mass=mass)
+    dense = stability(prob, xs, dense=True, mass=mass)
+    dense = dense[np.argsort(np.abs(dense))][:4]
+    for mu in dense:
+        assert np.min(np.abs(sparse - mu)) < 1e-8 * abs(mu), (mu, sparse)
+    assert sparse[0].real < 0
+
+
 def test_temporal_self_convergence_is_second_order(scene):
     """Constant steps T/5 ... T/40 from a steady state with a smooth bump in u (consistent:
     u enters no constraint under area control): successive differences fall by ~4."""
@@ -170,3 +184,18 @@ def test_fr2_at_64x16_ends_at_the_steady_solvers_state():
     f, g = prob.unpack(r.x), steady.state
     assert abs((f["yr"] - f["yl"]) / (g["yr"] - g["yl"]) - 1) < 1e-6
     assert np.max(np.abs(f["u"] - g["u"])) < 1e-6 * np.max(np.abs(g["u"]))
+
+
+def test_fr10_from_the_asymptotic_state_the_first_step_converges():
+    """At Fr = 10 the first step from the asymptotic state projects its velocities with a
+    pressure impulse ~ Fr^2 / dt: the default 1e-3 fails at every smaller dt; the one retry
+    at dt = 0.1 converges (docs/transient.md, the DEM-like scene)."""
+    c = load_case("cases/parabola-29deg", {"grid.ny": NY, "grid.nsigma": NS, "flow.froude": 10})
+    args = (c.channel, c.rheology, c.theta, c.epsilon, 10.0, c.I_char, NS, NY)
+    start = FullProblem(*args, clustering=c.clustering)
+    x0 = initial_state(start, solve_asymptotic(c.channel, c.rheology, c.theta, c.epsilon,
+                                               c.I_char))
+    prob = FullProblem(*args, control="area", area=start.area_of(x0), clustering=c.clustering)
+    r = integrate(prob, x0, TransientSettings(t_end=1.0))
+    assert r.status == "t_end" and r.counts["first_retry"] == 1
+    assert abs(prob.area_of(r.x) - prob.area) < 1e-13

@@ -34,6 +34,8 @@ NEWTON_MAX, NEWTON_TOL, NEWTON_DIVERGE = 12, 0.05, 0.9
 #: a step whose error estimate is below this (in units of the tolerance) is slow: the next
 #: one is solved to the steady tolerance
 POLISH_ERR = 0.05
+#: the first step tried once more at this size when the first one fails (docs/transient.md)
+FIRST_RETRY = 0.1
 #: refactor when alpha moved by more than this fraction since the factorisation
 ALPHA_DRIFT = 0.3
 
@@ -44,7 +46,9 @@ class TransientSettings:
     (relative, weighted by the unknowns' scales); ``dt0``: the first step; ``fixed_dt``:
     constant steps, no error control (convergence studies); ``tol``: the steady residual at
     which the run ends as steady; ``max_steps``; ``max_wall_time_s``; ``backend``: the sparse
-    direct back-end."""
+    direct back-end; ``error_norm``: "rms" (the weighted RMS over the differential
+    unknowns) or "max" (their largest weighted error: a few thin edge cells cannot hide in
+    the mean)."""
 
     t_end: float = math.inf
     rtol: float = 1e-4
@@ -55,6 +59,7 @@ class TransientSettings:
     max_steps: int = 100000
     max_wall_time_s: float = math.inf
     backend: str = "auto"
+    error_norm: str = "rms"
 
 
 @dataclass
@@ -140,14 +145,17 @@ def _extrapolate(ts, xs, t):
 
 
 def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | None = None,
-              t0: float = 0.0, on_step=None, past: list | None = None) -> TransientResult:
+              t0: float = 0.0, on_step=None, past: list | None = None,
+              forcing=None) -> TransientResult:
     """Integrate M(x) x' = R(x, Omega x') from (t0, x0) until steady, t_end, or a limit.
 
     ``on_step(t, x, dt, info)`` hears every accepted step (info: steps, residual, rejected,
     status; returning a reason string stops the run with SolverStopped). ``past``: earlier
     (t, x) of a resumed run (the BDF2 history; the start is then not made consistent).
     Raises SolverError (steps exhausted, no step converges) or SolverStopped (wall time),
-    with the last accepted state as ``solution``.
+    with the last accepted state as ``solution``. ``forcing(t)``: time-dependent momentum
+    sources {"x", "y", "z"} (manufactured solutions), set as ``prob.sources`` at each
+    step's new time.
     """
     s = settings or TransientSettings()
     t_wall = time.perf_counter()
@@ -184,6 +192,8 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
 
     def step(ts, xs, t_new, polish):
         """x at t_new from the history (ts, xs), or None when Newton fails."""
+        if forcing is not None:
+            prob.sources = forcing(t_new)
         alpha, c = bdf_coefficients(ts, t_new)
         beta = sum(ci * xi for ci, xi in zip(c, xs[-len(c):]))
         xp = _extrapolate(ts[-3:], xs[-3:], t_new) if len(ts) >= 2 else xs[-1].copy()
@@ -237,6 +247,8 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
         newton.lu = None  # the next step refreshes
         return sol.x
 
+    if forcing is not None:
+        prob.sources = forcing(t0)
     res = float(np.max(np.abs(prob.residual(x))))
     while True:
         if res <= s.tol:
@@ -258,6 +270,15 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
         xn, xp = step(hist_t, hist_x, t + h, polish)
         if xn is None and steps == 0 and len(hist_t) == 1:
             xn, xp = first_step(hist_x[-1], t + h - hist_t[-1]), hist_x[-1]
+        if xn is None and steps == 0 and len(hist_t) == 1 and not s.fixed_dt \
+                and h < FIRST_RETRY and not counts.get("first_retry"):
+            # an inconsistent start (the asymptotic state at large Fr): the first step
+            # projects the velocities with a pressure impulse ~ Fr^2 (divergence) / h, which a
+            # smaller step makes larger; try a larger first step once before shrinking
+            counts["rejected"] += 1
+            counts["first_retry"] = 1
+            h = FIRST_RETRY
+            continue
         if xn is None:
             if s.fixed_dt:
                 raise fail(f"Newton did not converge at the fixed step {h:g}")
@@ -271,7 +292,8 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
             k = error_factor(hist_t, t + h)
             e = k * (xn - xp)
             sc = s.rtol * prob.scales(xn)
-            err = float(np.sqrt(np.mean((e[diff] / sc[diff]) ** 2)))
+            we = np.abs(e[diff] / sc[diff])
+            err = float(np.max(we) if s.error_norm == "max" else np.sqrt(np.mean(we**2)))
             if err > 1.0:
                 counts["rejected"] += 1
                 h *= max(MIN_RATIO, SAFETY * err ** (-1 / 3))
