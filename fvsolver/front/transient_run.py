@@ -184,7 +184,8 @@ def run_transient(case: Case, out: Path, resume: bool = False):
     if stale.exists():
         stale.unlink()
     settings = TransientSettings(t_end=t_end, tol=st.tolerance, max_steps=st.max_iterations,
-                                 max_wall_time_s=st.max_wall_time_s)
+                                 max_wall_time_s=st.max_wall_time_s,
+                                 error_norm=st.transient_error_norm)
     if not resume:
         tf.add(t0, x0, 0.0)
     tf.write()

@@ -58,6 +58,10 @@ SCHEMA: dict[str, dict[str, Spec]] = {
                            "physical time (docs/transient.md)"),
         "transient_start": Spec("str", "asymptotic", choices=("asymptotic", "rest"),
                                 doc="method = transient: the initial state"),
+        "transient_error_norm": Spec("str", "max", choices=("max", "rms"),
+                                     doc="method = transient: the local error's norm over "
+                                         "the unknowns: rms, or max (the thin edge columns "
+                                         "cannot hide in the mean; docs/transient.md)"),
         "tolerance": Spec("float", 1e-8, lo=0.0),
         "max_iterations": Spec("int", 200000, lo=1, lo_open=False),
         "max_wall_time_s": Spec("float", 86400.0, lo=0.0,

@@ -112,6 +112,7 @@ class SolverTable:
     area: float | None = None
     linear: str = "auto"
     transient_start: str = "asymptotic"
+    transient_error_norm: str = "max"
 
 
 @dataclass(frozen=True)

@@ -46,9 +46,10 @@ class TransientSettings:
     (relative, weighted by the unknowns' scales); ``dt0``: the first step; ``fixed_dt``:
     constant steps, no error control (convergence studies); ``tol``: the steady residual at
     which the run ends as steady; ``max_steps``; ``max_wall_time_s``; ``backend``: the sparse
-    direct back-end; ``error_norm``: "rms" (the weighted RMS over the differential
-    unknowns) or "max" (their largest weighted error: a few thin edge cells cannot hide in
-    the mean)."""
+    direct back-end; ``error_norm``: "max" (the largest weighted error over the differential
+    unknowns: the few thin edge columns cannot hide in the mean; the default, since with
+    "rms", the weighted RMS, the clustered 64 x 16 edge at Fr = 4 ran away where the steady
+    state is stable: docs/transient.md) or "rms" (about 2/3 of the steps at 32 x 8)."""
 
     t_end: float = math.inf
     rtol: float = 1e-4
@@ -59,7 +60,7 @@ class TransientSettings:
     max_steps: int = 100000
     max_wall_time_s: float = math.inf
     backend: str = "auto"
-    error_norm: str = "rms"
+    error_norm: str = "max"
 
 
 @dataclass
