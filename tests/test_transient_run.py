@@ -53,3 +53,25 @@ def _cf_clean(path):
 def test_transient_resume_without_a_file_is_exit_2(tmp_path):
     assert main(["run", "cases/parabola-29deg", *SETS, "--out", str(tmp_path),
                  "--resume"]) == 2
+
+
+def test_the_error_norm_is_a_case_key_and_both_reach_the_same_steady_state(tmp_path, capsys):
+    """[solver] transient_error_norm: "max" (the default) and "rms" end at one steady state;
+    the max norm, blind to nothing, takes at least as many steps; a bad value is exit 2."""
+    steps, widths = {}, {}
+    for norm in ("max", "rms"):
+        out = tmp_path / norm
+        assert main(["run", "cases/parabola-29deg", *SETS, "--set",
+                     f"solver.transient_error_norm='{norm}'", "--out", str(out)]) == 0
+        import re
+        done = re.search(r"steady at t = \S+ after (\d+) steps", (out / "log.txt").read_text())
+        steps[norm] = int(done.group(1))
+        with netCDF4.Dataset(out / "solution.nc") as ds:
+            widths[norm] = float(ds.y_right - ds.y_left)
+    assert widths["max"] == pytest.approx(widths["rms"], rel=1e-6)
+    assert steps["max"] >= steps["rms"]
+    capsys.readouterr()
+    assert main(["run", "cases/parabola-29deg", *SETS, "--set",
+                 "solver.transient_error_norm='l2'", "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err
+    assert "transient_error_norm" in err and "rms" in err
