@@ -112,6 +112,10 @@ class HalfProblem:
     def mass(self) -> np.ndarray:
         return self.full.mass()[self.rows]
 
+    def scales(self, xh: np.ndarray) -> np.ndarray:
+        """The half unknowns' scales: the full problem's at the mirrored state."""
+        return self.restrict(self.full.scales(self.expand(xh)))
+
     def unpack(self, xh: np.ndarray) -> dict:
         return self.full.unpack(self.expand(xh))
 

@@ -66,13 +66,17 @@ def jfnk_step(prob, mass, x, r, dtau, precondition, rtol: float, restart: int,
     the exact Jacobian action (a finite difference of R along the vector), preconditioned by
     ``precondition(v)``; dx is None when it is not finite, or when GMRES ends above the
     relative residual ``accept`` (checked with the true residual)."""
-    xnorm = float(np.linalg.norm(x))
+    scale = prob.scales(x)
 
     def matvec(v):
-        nv = float(np.linalg.norm(v))
-        if nv == 0.0:
+        # a forward difference along v whose step moves no unknown by more than 1e-7 of its
+        # scale, as the coloured Jacobian's steps (FullProblem.scales): the global step
+        # 1e-7 (1 + |x|) / |v| moved the thin clustered edge columns so far that the action
+        # was wrong there (docs/robustness.md)
+        big = float(np.max(np.abs(v) / scale))
+        if big == 0.0:
             return np.zeros_like(v)
-        h = 1e-7 * (1.0 + xnorm) / nv
+        h = 1e-7 / big
         return mass * v / dtau - (prob.residual(x + h * v) - r) / h
 
     count = [0]

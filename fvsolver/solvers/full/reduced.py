@@ -64,6 +64,12 @@ class ReducedProblem:
     def unpack(self, xr: np.ndarray) -> dict:
         return self.full.unpack(self.expand(xr))
 
+    def scales(self, xr: np.ndarray) -> np.ndarray:
+        """The reduced unknowns' scales: u's as the full problem's, the level's as s's."""
+        sc = self.full.scales(self.expand(xr))
+        a, b = self.full.offsets["u"]
+        return np.concatenate([sc[a:b], [np.abs(xr[-1]) + 1.0]])
+
     def centres(self, yl, yr):
         return self.full.centres(yl, yr)
 
