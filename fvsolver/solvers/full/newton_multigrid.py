@@ -1,0 +1,167 @@
+"""Newton-multigrid with rediscretised coarse grids (docs/projection.md, section 6).
+
+The pseudo-time step (M/dtau - dR/dx) dx = R of :func:`fvsolver.solvers.full.pseudo_time`
+is solved by GMRES on the exact (finite-difference) Jacobian action, preconditioned by one
+multigrid cycle whose coarse operators are not Galerkin products but the step matrices of
+*rediscretised* coarse problems: the same FullProblem at half the columns (and, with full
+coarsening, half the sigma cells), linearised at the restricted state. Each coarse grid has
+its own surface s_j and top-row pressure, so the column-integrated (surface, lubrication)
+modes that Galerkin coarse spaces built by probing could not represent (sections 4 and 5)
+are unknowns of every level.
+
+- smoother: the column-block Gauss-Seidel step of :class:`ColumnMultigrid` (every unknown
+  and row of one column, its left face's v, in ``colours`` groups), on every level;
+- transfers: :mod:`fvsolver.solvers.full.grid_transfer` (the prolongation is the matrix of
+  ``starts.prolong``; residual rows by full weighting; states by cell averages);
+- coarsest grid: sparse LU.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from fvsolver.solvers.full.grid_transfer import (
+    prolongation,
+    row_restriction,
+    state_restriction,
+)
+from fvsolver.solvers.full.linear import Linear, jfnk_step
+from fvsolver.solvers.full.problem import FullProblem
+from fvsolver.solvers.full.projection import _columns
+from fvsolver.solvers.full.stepping import pseudo_time
+
+
+def coarse_problem(prob: FullProblem, coarsening: str = "full") -> FullProblem | None:
+    """The rediscretised coarse problem (half the columns; half the sigma cells too with
+    ``coarsening = "full"`` while nsigma >= 4), or None when ny cannot be halved."""
+    ny, n = prob.ny, prob.nsigma
+    if ny % 2 or ny // 2 < 4:
+        return None
+    nc = n // 2 if coarsening == "full" and n % 2 == 0 and n >= 4 else n
+    return dataclasses.replace(prob, ny=ny // 2, nsigma=nc)
+
+
+def column_groups(A: sp.csr_matrix, n: int, ny: int, colours: int = 4) -> list:
+    """The smoother's groups (rows, unknowns, LU of the column blocks, A[rows]): the block
+    step of :class:`fvsolver.solvers.full.projection.ColumnMultigrid`."""
+    ucol, rcol = _columns(n, ny)
+    coo = A.tocoo()
+    same = rcol[coo.row] == ucol[coo.col]
+    bd = sp.csr_matrix((coo.data[same], (coo.row[same], coo.col[same])), shape=A.shape)
+    groups = []
+    for c in range(colours):
+        rows = np.nonzero(rcol % colours == c)[0]
+        cols = np.nonzero(ucol % colours == c)[0]
+        groups.append((rows, cols, spla.splu(bd[rows][:, cols].tocsc()), A[rows]))
+    return groups
+
+
+@dataclass
+class Grid:
+    """One level: its problem, the state it is linearised at, its Jacobian and (after
+    ``factor``) its step matrix with smoother or LU; P, R connect it to the next coarser."""
+
+    prob: FullProblem
+    x: np.ndarray
+    jac: sp.csr_matrix
+    A: sp.csr_matrix | None = None
+    groups: list = field(default_factory=list)
+    lu: object = None
+    P: sp.csr_matrix | None = None
+    R: sp.csr_matrix | None = None
+
+
+class NewtonMultigrid:
+    """The cycle on the step matrices of the rediscretised grid sequence.
+
+    ``levels``: how many grids at most (the finest included); ``coarsening``: "full"
+    (ny, nsigma halved) or "y" (ny only); ``coarse``: "rediscretised" (default) or
+    "galerkin" (R A P, for comparison); ``gamma`` 1 (V) or 2 (W)."""
+
+    def __init__(self, prob, x, jac=None, levels=8, coarsening="full", colours=4, pre=1,
+                 post=1, gamma=1, coarse="rediscretised", min_ny=4):
+        self.pre, self.post, self.gamma, self.colours = pre, post, gamma, colours
+        self.coarse = coarse
+        jac = prob.jacobian(x) if jac is None else jac
+        self.grids = [Grid(prob, x, sp.csr_matrix(jac))]
+        while len(self.grids) < levels:
+            g = self.grids[-1]
+            pc = coarse_problem(g.prob, coarsening)
+            if pc is None or pc.ny < min_ny:
+                break
+            g.P = prolongation(pc, g.prob)
+            g.R = row_restriction(pc, g.prob)
+            xc = state_restriction(pc, g.prob) @ g.x
+            jc = None if coarse == "galerkin" else sp.csr_matrix(pc.jacobian(xc))
+            self.grids.append(Grid(pc, xc, jc))
+        self.jacobian_calls = len(self.grids) if coarse != "galerkin" else 1
+
+    def factor(self, dtau):
+        """Step matrices M/dtau - J on every level; block LUs; the coarsest LU."""
+        for i, g in enumerate(self.grids):
+            if i > 0 and self.coarse == "galerkin":
+                up = self.grids[i - 1]
+                g.A = (up.R @ up.A @ up.P).tocsr()
+            else:
+                g.A = (sp.diags(g.prob.mass() / dtau) - g.jac).tocsr()
+            if i == len(self.grids) - 1:
+                g.lu, g.groups = spla.splu(g.A.tocsc()), []
+            else:
+                g.groups, g.lu = column_groups(g.A, g.prob.nsigma, g.prob.ny, self.colours), None
+        return self
+
+    @property
+    def nnz(self) -> int:
+        tot = 0
+        for g in self.grids:
+            tot += g.A.nnz
+            for *_, lu, _ in g.groups:
+                tot += lu.L.nnz + lu.U.nnz
+            if g.lu is not None:
+                tot += g.lu.L.nnz + g.lu.U.nnz
+        return tot
+
+    @staticmethod
+    def _smooth(g, x, b, order):
+        for c in order:
+            rows, cols, lu, a_rows = g.groups[c]
+            x[cols] += lu.solve(b[rows] - a_rows @ x)
+
+    def cycle(self, b, i=0, x=None):
+        g = self.grids[i]
+        if g.lu is not None:
+            return g.lu.solve(b)
+        x = np.zeros_like(b) if x is None else x.copy()
+        order = list(range(len(g.groups)))
+        for _ in range(self.pre):
+            self._smooth(g, x, b, order)
+        for _ in range(self.gamma if i + 1 < len(self.grids) - 1 else 1):
+            x += g.P @ self.cycle(g.R @ (b - g.A @ x), i + 1)
+        for _ in range(self.post):
+            self._smooth(g, x, b, order[::-1])
+        return x
+
+    def __call__(self, b):
+        return self.cycle(np.asarray(b, dtype=float))
+
+
+def contraction(mg: NewtonMultigrid, cycles: int = 12, seed: int = 0) -> list:
+    """Error reduction per cycle of the stationary iteration x <- x + C(b - A x) on the finest
+    step matrix (b = 0, random start): the ratios |e_k+1| / |e_k| in the norm scaled by the
+    unknowns' typical sizes (FullProblem.scales at the state)."""
+    g = mg.grids[0]
+    w = 1.0 / g.prob.scales(g.x)
+    rng = np.random.default_rng(seed)
+    e = rng.standard_normal(g.prob.size) / w
+    out = []
+    for _ in range(cycles):
+        en = mg.cycle(np.zeros_like(e), 0, e)
+        out.append(float(np.linalg.norm(w * en) / np.linalg.norm(w * e)))
+        e = en / max(np.linalg.norm(w * en), 1e-300)
+    return out

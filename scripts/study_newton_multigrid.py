@@ -1,0 +1,92 @@
+"""Two-grid (and multigrid) contraction factors of the rediscretised Newton-multigrid cycle on
+the pseudo-time step matrix of the reference scene (docs/projection.md, section 6).
+
+PYTHONPATH=. python scripts/study_newton_multigrid.py --grids 16x4,32x8,64x16,128x32
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fvsolver.asymptotic.solution import solve_asymptotic
+from fvsolver.io.case import load_case
+from fvsolver.solvers.full import FullProblem, initial_state, pseudo_time
+from fvsolver.solvers.full.newton_multigrid import NewtonMultigrid, contraction
+
+CASE = Path(__file__).resolve().parents[1] / "cases" / "parabola-29deg"
+
+
+def converged(ny, n, case="parabola-29deg"):
+    c = load_case(CASE.parent / case)
+    asym = solve_asymptotic(c.channel, c.rheology, c.theta, c.epsilon, c.I_char)
+    prob = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, c.froude, c.I_char, n, ny)
+    sol = pseudo_time(prob, initial_state(prob, asym), tol=1e-10, max_iter=100)
+    return prob, sol.x
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--grids", default="16x4,32x8,64x16")
+    ap.add_argument("--dtau", default="1,1e12")
+    ap.add_argument("--variants", default="two-full,two-y,two-galerkin-full")
+    ap.add_argument("--cycles", type=int, default=12)
+    ap.add_argument("--case", default="parabola-29deg")
+    a = ap.parse_args()
+    variants = {
+        "two-full": dict(levels=2, coarsening="full"),
+        "two-y": dict(levels=2, coarsening="y"),
+        "two-galerkin-full": dict(levels=2, coarsening="full", coarse="galerkin"),
+        "two-galerkin-y": dict(levels=2, coarsening="y", coarse="galerkin"),
+        "two-full-2sweeps": dict(levels=2, coarsening="full", pre=2, post=2),
+        "two-full-8col": dict(levels=2, coarsening="full", colours=8),
+        "V-full": dict(coarsening="full"),
+        "W-full": dict(coarsening="full", gamma=2),
+        "smoother": dict(levels=1),
+    }
+    print("| grid | dtau | variant | factors (cycles 1-3) | mean factor, cycles 6-12 |")
+    print("| --- | --- | --- | --- | --- |")
+    for gtxt in a.grids.split(","):
+        ny, n = map(int, gtxt.split("x"))
+        prob, x = converged(ny, n, a.case)
+        jac = prob.jacobian(x)
+        for dt in map(float, a.dtau.split(",")):
+            for v in a.variants.split(","):
+                kw = dict(variants[v])
+                if kw.get("levels") == 1:
+                    kw = dict(levels=1)
+                t0 = time.perf_counter()
+                mg = NewtonMultigrid(prob, x, jac=jac, **kw)
+                if kw.get("levels") == 1:  # smoother alone: no coarsest LU on level 0
+                    mg.factor(dt)
+                    from fvsolver.solvers.full.newton_multigrid import column_groups
+                    g = mg.grids[0]
+                    g.groups, g.lu = column_groups(g.A, n, ny, 4), None
+                    g.P = None
+                    mg.grids = [g]
+                    mg.cycle = _smooth_only(mg)
+                else:
+                    mg.factor(dt)
+                f = contraction(mg, cycles=a.cycles)
+                tail = float(np.exp(np.mean(np.log(f[5:])))) if len(f) > 5 else f[-1]
+                print(f"| {gtxt} | {dt:g} | {v} | {', '.join(f'{q:.3g}' for q in f[:3])} | "
+                      f"{tail:.3g} | ({time.perf_counter() - t0:.1f} s)", flush=True)
+
+
+def _smooth_only(mg):
+    g = mg.grids[0]
+
+    def cyc(b, i=0, x=None):
+        x = np.zeros_like(b) if x is None else x.copy()
+        order = list(range(len(g.groups)))
+        mg._smooth(g, x, b, order)
+        mg._smooth(g, x, b, order[::-1])
+        return x
+    return cyc
+
+
+if __name__ == "__main__":
+    main()
