@@ -12,7 +12,9 @@ from fvsolver.errors import InputError
 #: ``linear = "auto"`` takes SuperLU below this many rows (docs/linear-backends.md)
 AUTO_PARDISO_MIN_SIZE = 6000
 #: the linear solvers of the implicit steps
-LINEAR_SOLVERS = ("auto", "superlu", "pardiso", "multigrid")
+LINEAR_SOLVERS = ("auto", "superlu", "pardiso", "multigrid", "newton-multigrid")
+#: the back-ends that solve the whole domain (no mirror half): multigrid preconditioners
+WHOLE_DOMAIN_LINEAR = ("multigrid", "newton-multigrid")
 
 
 @dataclass(frozen=True)
@@ -32,7 +34,10 @@ class SolverSettings:
     branch folds); ``linear``: how each implicit step is solved: a sparse LU by a back-end of
     :mod:`fvsolver.solvers.direct` ("auto": PARDISO where the optional pypardiso is installed,
     else SuperLU; "superlu"; "pardiso"), or "multigrid" (GMRES preconditioned by a column-block
-    multigrid, :mod:`fvsolver.solvers.full.projection`; the whole domain); ``clustering``:
+    multigrid, :mod:`fvsolver.solvers.full.projection`; the whole domain), or
+    "newton-multigrid" (``[solver] method = "multigrid"``: GMRES preconditioned by a cycle over
+    rediscretised coarse grids, :mod:`fvsolver.solvers.full.newton_multigrid`; the whole
+    domain); ``clustering``:
     the strength of the columns' clustering toward the contact lines on every grid of the
     sequence (:mod:`fvsolver.model.columns`; 0 uniform).
     """

@@ -63,6 +63,14 @@ def one(case_dir, ny, n, method, out):
         opts = dict(kind="lsc", coarse=dict(colours=16))
         sol, lin = solve_block(prob, x0, tol=1e-8, max_iter=100, linear_options=opts)
         inner, builds = lin.krylov_iterations, lin.factorisations
+    elif method.startswith("newton-multigrid"):  # newton-multigrid[-W]
+        from fvsolver.solvers.full.newton_multigrid import solve_multigrid
+        cyc = dict(gamma=2) if "-W" in method else {}
+        if "-stale" in method:  # step matrices never rebuilt at a new dtau
+            cyc["refactor"] = 0.0
+        sol, lin = solve_multigrid(prob, x0, tol=1e-8, max_iter=100, cycle=cyc,
+                                   krylov="-fresh" not in method)
+        inner, builds = lin.krylov_iterations, lin.factorisations
     else:
         sol, rep = solve_projection(prob, x0, tol=1e-8, max_iter=100)
         inner, builds = rep.inner_iterations, rep.preconditioners

@@ -35,6 +35,8 @@ def main():
     ap.add_argument("--variants", default="two-full,two-y,two-galerkin-full")
     ap.add_argument("--cycles", type=int, default=12)
     ap.add_argument("--case", default="parabola-29deg")
+    ap.add_argument("--krylov", action="store_true",
+                    help="GMRES iterations (right-preconditioned, to 1e-8) instead of factors")
     a = ap.parse_args()
     variants = {
         "two-full": dict(levels=2, coarsening="full"),
@@ -70,10 +72,45 @@ def main():
                     mg.cycle = _smooth_only(mg)
                 else:
                     mg.factor(dt)
+                if a.krylov:
+                    its, res = gmres_count(mg.grids[0].A, mg)
+                    print(f"| {gtxt} | {dt:g} | {v} | {its} | {res:.1e} |", flush=True)
+                    continue
                 f = contraction(mg, cycles=a.cycles)
                 tail = float(np.exp(np.mean(np.log(f[5:])))) if len(f) > 5 else f[-1]
                 print(f"| {gtxt} | {dt:g} | {v} | {', '.join(f'{q:.3g}' for q in f[:3])} | "
                       f"{tail:.3g} | ({time.perf_counter() - t0:.1f} s)", flush=True)
+
+
+def gmres_count(A, pre, tol=1e-8, maxit=150, seed=1):
+    """Right-preconditioned GMRES without restart on A z = b (random b): iterations until
+    the Arnoldi residual is below tol |b|, and the true relative residual then."""
+    b = np.random.default_rng(seed).standard_normal(A.shape[0])
+    beta = np.linalg.norm(b)
+    V = [b / beta]
+    Z = []
+    H = np.zeros((maxit + 1, maxit))
+    for k in range(maxit):
+        z = pre(V[k])
+        Z.append(z)
+        w = A @ z
+        for i in range(k + 1):  # modified Gram-Schmidt, twice
+            H[i, k] = V[i] @ w
+            w = w - H[i, k] * V[i]
+        for i in range(k + 1):
+            c = V[i] @ w
+            H[i, k] += c
+            w = w - c * V[i]
+        H[k + 1, k] = np.linalg.norm(w)
+        V.append(w / H[k + 1, k])
+        e1 = np.zeros(k + 2)
+        e1[0] = beta
+        y = np.linalg.lstsq(H[: k + 2, : k + 1], e1, rcond=None)[0]
+        est = np.linalg.norm(H[: k + 2, : k + 1] @ y - e1) / beta
+        if est < tol:
+            break
+    x = np.array(Z).T @ y
+    return k + 1, float(np.linalg.norm(A @ x - b) / beta)
 
 
 def _smooth_only(mg):

@@ -40,7 +40,7 @@ DICT_CASE = "<dict>"
 
 
 #: the [solver] methods that run the full solver
-FULL_METHODS = ("full", "auto")
+FULL_METHODS = ("full", "auto", "multigrid")
 
 
 @dataclass
@@ -110,7 +110,8 @@ class Case:
         s = self.settings.solver
         return SolverSettings(tol=s.tolerance, max_iter=s.max_iterations,
                               delta=s.regularisation, control=s.control, area=s.area,
-                              linear=s.linear, clustering=self.clustering)
+                              linear="newton-multigrid" if s.method == "multigrid" else s.linear,
+                              clustering=self.clustering)
 
     def admissibility(self):
         """The laws' admissibility for the full problem (:mod:`fvsolver.model.wellposed`),
@@ -297,6 +298,11 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
                          "yet (docs/projection.md); allowed: 'full', 'auto', 'asymptotic'. The "
                          "Newton-Krylov solver with the column-block multigrid preconditioner "
                          "is method = 'full' with linear = 'multigrid'", key="solver.method")
+    if solver["method"] == "multigrid" and solver["linear"] != "auto":
+        raise InputError(f"linear = {solver['linear']!r} with method = 'multigrid', whose "
+                         "linear solver is its own (GMRES preconditioned by the rediscretised "
+                         "multigrid cycle); allowed: linear = 'auto' (or leave it out)",
+                         key="solver.linear")
     if channel_table["shape"] != "flat" and resolved["grid"]["ny"] < 4:
         raise InputError(f"{resolved['grid']['ny']} is not allowed; allowed: ny >= 4 "
                          "(ny = 1 only for the flat bed)", key="grid.ny")
@@ -362,7 +368,8 @@ def _check_resources(settings: CaseSettings, symmetric: bool) -> None:
     full = (solver.method in FULL_METHODS or transient) and settings.channel.shape != "flat"
     linear = solver.linear
     # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
-    half = ny % 2 == 0 and linear != "multigrid" and symmetric and not transient
+    multigrid = linear == "multigrid" or solver.method == "multigrid"
+    half = ny % 2 == 0 and not multigrid and symmetric and not transient
     pardiso = False
     if full and linear in ("auto", "pardiso"):
         import importlib.util

@@ -50,10 +50,12 @@ SCHEMA: dict[str, dict[str, Spec]] = {
     },
     "solver": {
         "method": Spec("str", "full", choices=("full", "projection", "auto", "asymptotic",
-                                             "transient"),
+                                             "transient", "multigrid"),
                        doc="full: the coupled full solver; projection: refused until the "
                            "pressure-correction scheme is built (docs/projection.md); auto: "
-                           "full with the benchmarked defaults; transient: integrated in "
+                           "full with the benchmarked defaults; multigrid: the full solver "
+                           "with GMRES preconditioned by rediscretised coarse grids (whole "
+                           "domain; docs/projection.md); transient: integrated in "
                            "physical time (docs/transient.md)"),
         "transient_start": Spec("str", "asymptotic", choices=("asymptotic", "rest"),
                                 doc="method = transient: the initial state"),

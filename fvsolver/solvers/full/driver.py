@@ -13,6 +13,7 @@ from fvsolver.errors import InputError, SolverError
 from fvsolver.model.channel import Channel
 from fvsolver.model.rheology import Rheology
 from fvsolver.model.wellposed import static_zones_expected, threshold_margin
+from fvsolver.options import WHOLE_DOMAIN_LINEAR
 from fvsolver.solvers import direct
 from fvsolver.solvers.full.continuation import Stage, solve_continued, solve_level
 from fvsolver.solvers.full.linear import Linear
@@ -34,6 +35,10 @@ def linear_solver(name: str):
         from fvsolver.solvers.full.projection import MultigridLinear
 
         return MultigridLinear
+    if name == "newton-multigrid":
+        from fvsolver.solvers.full.newton_multigrid import NewtonMultigridLinear
+
+        return NewtonMultigridLinear
     try:
         backend = name if name == "auto" else direct.resolve(name)  # auto: by matrix size
     except ValueError as exc:
@@ -197,10 +202,10 @@ def _solve_full_at(channel: Channel, rheology: Rheology, theta: float, epsilon: 
         I_char = rheology.characteristic_inertial_number(theta)
     asym = solve_asymptotic(channel, rheology, theta, epsilon, I_char)
     if symmetry is None:
-        symmetry = bool(channel.symmetric) and s.linear != "multigrid"
-    elif symmetry and s.linear == "multigrid":
-        raise InputError("linear = 'multigrid' solves the whole domain: it cannot be combined "
-                         "with symmetry = True", key="solver.linear")
+        symmetry = bool(channel.symmetric) and s.linear not in WHOLE_DOMAIN_LINEAR
+    elif symmetry and s.linear in WHOLE_DOMAIN_LINEAR:
+        raise InputError(f"linear = {s.linear!r} solves the whole domain: it cannot be "
+                         "combined with symmetry = True", key="solver.linear")
 
     def problem(nyy, nn, eps=epsilon, fr=froude, a="target"):
         if a == "target":

@@ -165,3 +165,73 @@ def contraction(mg: NewtonMultigrid, cycles: int = 12, seed: int = 0) -> list:
         out.append(float(np.linalg.norm(w * en) / np.linalg.norm(w * e)))
         e = en / max(np.linalg.norm(w * en), 1e-300)
     return out
+
+
+class NewtonMultigridLinear(Linear):
+    """Drop-in for ``fvsolver.solvers.full.linear.Linear`` (``pseudo_time(..., linear=...)``):
+    GMRES(``max_krylov``) on the exact Jacobian action, preconditioned by one cycle of
+    :class:`NewtonMultigrid` (V by default). ``refresh`` assembles the Jacobians of every
+    level (the fine one at x, the coarse ones at the restricted states) and factors;
+    ``solve`` returns the step, or None when GMRES ends above ``accept``."""
+
+    def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 60,
+                 rtol: float = 1e-4, accept: float = 0.1, refactor: float = 10.0, **cycle):
+        if not isinstance(prob, FullProblem):
+            raise TypeError("Newton-multigrid needs a FullProblem (whole domain)")
+        super().__init__(prob, mass, max_krylov=max_krylov, rtol=rtol, accept=accept)
+        self.cycle = cycle
+        #: > 1: the step matrices are rebuilt (same Jacobians) when dtau has changed by more
+        #: than this factor since the last build
+        self.refactor = refactor
+        self.mg = None
+        self.solves = 0
+        self.max_nnz = 0
+
+    def refresh(self, x, r, dtau):
+        self.jac = self.prob.jacobian(x, r)
+        self.jacobians += 1
+        self.mg = NewtonMultigrid(self.prob, x, jac=self.jac, **self.cycle)
+        self.fresh = True
+        self._factor(dtau)
+
+    def _factor(self, dtau):
+        try:
+            self.lu = self.mg.factor(dtau)
+            self.max_nnz = max(self.max_nnz, self.lu.nnz)
+        except RuntimeError:  # a singular block or coarse matrix: the step is rejected
+            self.lu = None
+        self.dtau = dtau
+        self.factorisations += 1
+
+    def solve(self, x, r, dtau):
+        if self.fresh and dtau != self.dtau:
+            self._factor(dtau)
+        elif (self.refactor > 1.0 and self.mg is not None
+              and max(dtau / self.dtau, self.dtau / dtau) > self.refactor):
+            self._factor(dtau)
+        if self.lu is None:
+            return None
+        dx, its = jfnk_step(self.prob, self.mass, x, r, dtau, self.lu, self.rtol,
+                            self.max_krylov, self.accept)
+        self.krylov_iterations += its
+        self.solves += 1
+        return dx
+
+
+def solve_multigrid(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 100,
+                    dtau0: float = 1.0, callback=None, cycle: dict | None = None, **kw):
+    """Steady state of ``prob`` from ``x0`` by pseudo-time / Newton-Krylov steps with the
+    rediscretised multigrid preconditioner. Returns (FullSolution, NewtonMultigridLinear);
+    raises SolverError as ``pseudo_time`` does."""
+    t0 = time.perf_counter()
+    made = []
+
+    def factory(p, mass):
+        lin = NewtonMultigridLinear(p, mass, **(cycle or {}))
+        made.append(lin)
+        return lin
+
+    sol = pseudo_time(prob, x0, tol=tol, max_iter=max_iter, dtau0=dtau0, callback=callback,
+                      linear=factory, **kw)
+    sol.wall_time_s = time.perf_counter() - t0
+    return sol, made[0]
