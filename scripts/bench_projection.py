@@ -66,6 +66,12 @@ def one(case_dir, ny, n, method, out):
     elif method.startswith("newton-multigrid"):  # newton-multigrid[-W]
         from fvsolver.solvers.full.newton_multigrid import solve_multigrid
         cyc = dict(gamma=2) if "-W" in method else {}
+        if "-vanka" in method:
+            cyc["smoother"] = "vanka"
+        if "-column" in method:
+            cyc["smoother"] = "column"
+        if "@" in method:  # newton-multigrid@1e-3: GMRES's relative tolerance
+            cyc["rtol"] = float(method.split("@")[1])
         if "-stale" in method:  # step matrices never rebuilt at a new dtau
             cyc["refactor"] = 0.0
         sol, lin = solve_multigrid(prob, x0, tol=1e-8, max_iter=100, cycle=cyc,

@@ -7,7 +7,6 @@ PYTHONPATH=. python scripts/study_newton_multigrid.py --grids 16x4,32x8,64x16,12
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +32,7 @@ def main():
     ap.add_argument("--grids", default="16x4,32x8,64x16")
     ap.add_argument("--dtau", default="1,1e12")
     ap.add_argument("--variants", default="two-full,two-y,two-galerkin-full")
-    ap.add_argument("--cycles", type=int, default=12)
+    ap.add_argument("--cycles", type=int, default=40)
     ap.add_argument("--case", default="parabola-29deg")
     ap.add_argument("--krylov", action="store_true",
                     help="GMRES iterations (right-preconditioned, to 1e-8) instead of factors")
@@ -47,9 +46,10 @@ def main():
         "two-full-8col": dict(levels=2, coarsening="full", colours=8),
         "V-full": dict(coarsening="full"),
         "W-full": dict(coarsening="full", gamma=2),
-        "smoother": dict(levels=1),
+        "smoother": dict(levels=2),
     }
-    print("| grid | dtau | variant | factors (cycles 1-3) | mean factor, cycles 6-12 |")
+    print("| grid | dtau | variant | factors (cycles 1-3) | geometric mean factor, second "
+          "half of the cycles |")
     print("| --- | --- | --- | --- | --- |")
     for gtxt in a.grids.split(","):
         ny, n = map(int, gtxt.split("x"))
@@ -57,29 +57,17 @@ def main():
         jac = prob.jacobian(x)
         for dt in map(float, a.dtau.split(",")):
             for v in a.variants.split(","):
-                kw = dict(variants[v])
-                if kw.get("levels") == 1:
-                    kw = dict(levels=1)
-                t0 = time.perf_counter()
-                mg = NewtonMultigrid(prob, x, jac=jac, **kw)
-                if kw.get("levels") == 1:  # smoother alone: no coarsest LU on level 0
-                    mg.factor(dt)
-                    from fvsolver.solvers.full.newton_multigrid import column_groups
-                    g = mg.grids[0]
-                    g.groups, g.lu = column_groups(g.A, n, ny, 4), None
-                    g.P = None
-                    mg.grids = [g]
-                    mg.cycle = _smooth_only(mg)
-                else:
-                    mg.factor(dt)
+                mg = NewtonMultigrid(prob, x, jac=jac, **variants[v]).factor(dt)
+                if v == "smoother":  # no coarse correction: the column-block sweeps alone
+                    mg.grids[0].P = 0.0 * mg.grids[0].P
                 if a.krylov:
                     its, res = gmres_count(mg.grids[0].A, mg)
                     print(f"| {gtxt} | {dt:g} | {v} | {its} | {res:.1e} |", flush=True)
                     continue
                 f = contraction(mg, cycles=a.cycles)
-                tail = float(np.exp(np.mean(np.log(f[5:])))) if len(f) > 5 else f[-1]
+                tail = float(np.exp(np.mean(np.log(f[len(f) // 2:]))))
                 print(f"| {gtxt} | {dt:g} | {v} | {', '.join(f'{q:.3g}' for q in f[:3])} | "
-                      f"{tail:.3g} | ({time.perf_counter() - t0:.1f} s)", flush=True)
+                      f"{tail:.3g} |", flush=True)
 
 
 def gmres_count(A, pre, tol=1e-8, maxit=150, seed=1):
@@ -111,18 +99,6 @@ def gmres_count(A, pre, tol=1e-8, maxit=150, seed=1):
             break
     x = np.array(Z).T @ y
     return k + 1, float(np.linalg.norm(A @ x - b) / beta)
-
-
-def _smooth_only(mg):
-    g = mg.grids[0]
-
-    def cyc(b, i=0, x=None):
-        x = np.zeros_like(b) if x is None else x.copy()
-        order = list(range(len(g.groups)))
-        mg._smooth(g, x, b, order)
-        mg._smooth(g, x, b, order[::-1])
-        return x
-    return cyc
 
 
 if __name__ == "__main__":

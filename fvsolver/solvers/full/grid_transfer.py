@@ -24,23 +24,20 @@ def interp_matrix(src, tgt, lo=None, hi=None) -> sp.csr_matrix:
     """Linear interpolation from values at ``src`` (increasing) to ``tgt``, with optional
     fixed zero values at the points ``lo`` (below src) and ``hi`` (above); linear
     extrapolation beyond the outermost points. Columns: the src values only."""
-    pts = list(src)
-    idx = list(range(len(src)))
+    src = np.asarray(src, dtype=float)
+    tgt = np.asarray(tgt, dtype=float)
+    pts, idx = src, np.arange(src.size)
     if lo is not None:
-        pts, idx = [lo] + pts, [-1] + idx
+        pts, idx = np.concatenate([[lo], pts]), np.concatenate([[-1], idx])
     if hi is not None:
-        pts, idx = pts + [hi], idx + [-1]
-    pts = np.asarray(pts, dtype=float)
-    rows, cols, vals = [], [], []
-    for i, t in enumerate(np.asarray(tgt, dtype=float)):
-        a = int(np.clip(np.searchsorted(pts, t) - 1, 0, len(pts) - 2))
-        wb = (t - pts[a]) / (pts[a + 1] - pts[a])
-        for q, wgt in ((a, 1.0 - wb), (a + 1, wb)):
-            if idx[q] >= 0 and wgt != 0.0:
-                rows.append(i)
-                cols.append(idx[q])
-                vals.append(wgt)
-    return sp.csr_matrix((vals, (rows, cols)), shape=(len(tgt), len(src)))
+        pts, idx = np.concatenate([pts, [hi]]), np.concatenate([idx, [-1]])
+    a = np.clip(np.searchsorted(pts, tgt) - 1, 0, pts.size - 2)
+    wb = (tgt - pts[a]) / (pts[a + 1] - pts[a])
+    rows = np.concatenate([np.arange(tgt.size)] * 2)
+    cols = np.concatenate([idx[a], idx[a + 1]])
+    vals = np.concatenate([1.0 - wb, wb])
+    keep = (cols >= 0) & (vals != 0.0)
+    return sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(tgt.size, src.size))
 
 
 def _sig(n):
@@ -78,21 +75,34 @@ def _normalised_transpose(p):
 def row_restriction(coarse, fine) -> sp.csr_matrix:
     """Coarse residual rows <- fine rows (full weighting; constraint and edges injected)."""
     f = _fields(coarse, fine)
-    n, ny = fine.nsigma, fine.ny
-    nc, nyc = coarse.nsigma, coarse.ny
     x = sp.kron(*f["u"])
     y = sp.kron(*f["v"])
     # z rows: faces k + 1/2 (k < n - 1) as w; the top half-cell row (the surface condition on
     # p) as a row of its own, in xi only
-    zf = sp.lil_matrix((n * ny, nc * nyc))
-    zf[: (n - 1) * ny, : (nc - 1) * nyc] = sp.kron(*f["w"])
-    zf[(n - 1) * ny:, (nc - 1) * nyc:] = f["p"][1]
-    c = sp.lil_matrix(sp.kron(*f["c"]))
-    c[0, :] = 0.0
-    c[:, 0] = 0.0
-    c[0, 0] = 1.0
+    zf = sp.block_diag([sp.kron(*f["w"]), f["p"][1]], format="csr")
+    # the flux constraint (continuity row (0, 0)) feeds the coarse constraint only
+    c = sp.kron(*f["c"], format="coo")
+    off = (c.row != 0) & (c.col != 0)
+    c = sp.csr_matrix((np.concatenate([c.data[off], [1.0]]),
+                       (np.concatenate([c.row[off], [0]]), np.concatenate([c.col[off], [0]]))),
+                      shape=c.shape)
     p_rows = sp.block_diag([x, y, zf.tocsr(), c.tocsr(), sp.identity(2)], format="csr")
     return _normalised_transpose(p_rows).tocsr()
+
+
+_CACHE: dict = {}
+
+
+def transfers(coarse, fine) -> tuple:
+    """(prolongation, row restriction, state restriction) of the pair, cached by the grids
+    (they do not depend on the state)."""
+    key = (fine.nsigma, fine.ny, coarse.nsigma, coarse.ny, fine.clustering, coarse.clustering)
+    if key not in _CACHE:
+        if len(_CACHE) > 32:
+            _CACHE.clear()
+        _CACHE[key] = (prolongation(coarse, fine), row_restriction(coarse, fine),
+                       state_restriction(coarse, fine))
+    return _CACHE[key]
 
 
 def _pairs(nf, nc):

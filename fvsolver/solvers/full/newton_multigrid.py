@@ -26,12 +26,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fvsolver.solvers.full.grid_transfer import (
-    prolongation,
-    row_restriction,
-    state_restriction,
-)
-from fvsolver.solvers.full.linear import Linear, jfnk_step
+from fvsolver.solvers.full.grid_transfer import transfers
+from fvsolver.solvers.full.linear import Linear
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.projection import _columns
 from fvsolver.solvers.full.stepping import pseudo_time
@@ -62,6 +58,33 @@ def column_groups(A: sp.csr_matrix, n: int, ny: int, colours: int = 4) -> list:
     return groups
 
 
+def vanka_groups(A: sp.csr_matrix, prob: FullProblem, colours: int = 4) -> list:
+    """Vanka patches: column j's unknowns and rows (as in :func:`column_groups`) together
+    with both of its faces' v and y-momentum rows (5n unknowns, 5n rows: square); patches
+    j = c (mod colours) form group c (disjoint for colours >= 2), solved at once; a face
+    is updated by both its patches (multiplicative Schwarz)."""
+    n, ny = prob.nsigma, prob.ny
+    ucol, rcol = _columns(n, ny)
+    vu = np.zeros(ucol.size, dtype=bool)
+    vu[slice(*prob.offsets["v"])] = True
+    vr = np.zeros(rcol.size, dtype=bool)
+    vr[prob.row_slices()["y"]] = True
+    coo = A.tocoo()
+    groups = []
+    for c in range(colours):
+        def patch(col, face, c=c):
+            pid = np.where(col % colours == c, col, -1)
+            left = face & ((col - 1) % colours == c) & (col >= 1)
+            return np.where(left & (pid < 0), col - 1, pid)
+
+        pu, pr = patch(ucol, vu), patch(rcol, vr)
+        cols, rows = np.nonzero(pu >= 0)[0], np.nonzero(pr >= 0)[0]
+        keep = (pr[coo.row] >= 0) & (pr[coo.row] == pu[coo.col])
+        bd = sp.csr_matrix((coo.data[keep], (coo.row[keep], coo.col[keep])), shape=A.shape)
+        groups.append((rows, cols, spla.splu(bd[rows][:, cols].tocsc()), A[rows]))
+    return groups
+
+
 @dataclass
 class Grid:
     """One level: its problem, the state it is linearised at, its Jacobian and (after
@@ -85,8 +108,9 @@ class NewtonMultigrid:
     "galerkin" (R A P, for comparison); ``gamma`` 1 (V) or 2 (W)."""
 
     def __init__(self, prob, x, jac=None, levels=8, coarsening="full", colours=4, pre=1,
-                 post=1, gamma=1, coarse="rediscretised", min_ny=4):
+                 post=1, gamma=1, coarse="rediscretised", min_ny=4, smoother="column"):
         self.pre, self.post, self.gamma, self.colours = pre, post, gamma, colours
+        self.smoother = smoother
         self.coarse = coarse
         jac = prob.jacobian(x) if jac is None else jac
         self.grids = [Grid(prob, x, sp.csr_matrix(jac))]
@@ -95,9 +119,8 @@ class NewtonMultigrid:
             pc = coarse_problem(g.prob, coarsening)
             if pc is None or pc.ny < min_ny:
                 break
-            g.P = prolongation(pc, g.prob)
-            g.R = row_restriction(pc, g.prob)
-            xc = state_restriction(pc, g.prob) @ g.x
+            g.P, g.R, restrict = transfers(pc, g.prob)
+            xc = restrict @ g.x
             jc = None if coarse == "galerkin" else sp.csr_matrix(pc.jacobian(xc))
             self.grids.append(Grid(pc, xc, jc))
         self.jacobian_calls = len(self.grids) if coarse != "galerkin" else 1
@@ -113,7 +136,11 @@ class NewtonMultigrid:
             if i == len(self.grids) - 1:
                 g.lu, g.groups = spla.splu(g.A.tocsc()), []
             else:
-                g.groups, g.lu = column_groups(g.A, g.prob.nsigma, g.prob.ny, self.colours), None
+                g.lu = None
+                if self.smoother == "vanka":
+                    g.groups = vanka_groups(g.A, g.prob, self.colours)
+                else:
+                    g.groups = column_groups(g.A, g.prob.nsigma, g.prob.ny, self.colours)
         return self
 
     @property
@@ -175,7 +202,8 @@ class NewtonMultigridLinear(Linear):
     ``solve`` returns the step, or None when GMRES ends above ``accept``."""
 
     def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 60,
-                 rtol: float = 1e-4, accept: float = 0.1, refactor: float = 10.0, **cycle):
+                 rtol: float = 1e-4, accept: float = 0.1, refactor: float = 10.0,
+                 rebuild_after: int = 30, **cycle):
         if not isinstance(prob, FullProblem):
             raise TypeError("Newton-multigrid needs a FullProblem (whole domain)")
         super().__init__(prob, mass, max_krylov=max_krylov, rtol=rtol, accept=accept)
@@ -183,6 +211,11 @@ class NewtonMultigridLinear(Linear):
         #: > 1: the step matrices are rebuilt (same Jacobians) when dtau has changed by more
         #: than this factor since the last build
         self.refactor = refactor
+        #: a step that took more GMRES iterations than this rebuilds the Jacobians and the
+        #: hierarchy at the next step's state (a cycle costs ~ a residual per 0.1 N; a
+        #: Jacobian ~ 100 residuals)
+        self.rebuild_after = rebuild_after
+        self.stale = False
         self.mg = None
         self.solves = 0
         self.max_nnz = 0
@@ -204,6 +237,9 @@ class NewtonMultigridLinear(Linear):
         self.factorisations += 1
 
     def solve(self, x, r, dtau):
+        if self.stale and not self.fresh:
+            self.refresh(x, r, dtau)
+        self.stale = False
         if self.fresh and dtau != self.dtau:
             self._factor(dtau)
         elif (self.refactor > 1.0 and self.mg is not None
@@ -211,11 +247,53 @@ class NewtonMultigridLinear(Linear):
             self._factor(dtau)
         if self.lu is None:
             return None
-        dx, its = jfnk_step(self.prob, self.mass, x, r, dtau, self.lu, self.rtol,
-                            self.max_krylov, self.accept)
+        mass, prob, xnorm = self.mass, self.prob, float(np.linalg.norm(x))
+
+        def matvec(v):  # the exact Jacobian action, a forward difference along v
+            h = 1e-7 * (1.0 + xnorm) / float(np.linalg.norm(v))
+            return mass * v / dtau - (prob.residual(x + h * v) - r) / h
+
+        dx, res, its = right_gmres(matvec, self.lu, r, self.rtol, self.max_krylov)
         self.krylov_iterations += its
+        self.stale = its > self.rebuild_after
+        if dx is None or not res <= self.accept:
+            return None
         self.solves += 1
         return dx
+
+
+def right_gmres(matvec, precondition, b, rtol: float, maxit: int):
+    """(x, relative residual, iterations): right-preconditioned GMRES without restart for
+    matvec(x) = b from x = 0, stopped when the residual, which right preconditioning
+    minimises (not a preconditioned estimate: scipy's gmres stops on the latter, which a
+    badly scaled cycle makes small while the true residual is not), is below rtol |b|;
+    x is None when the iteration produced non-finite values."""
+    beta = float(np.linalg.norm(b))
+    if beta == 0.0:
+        return np.zeros_like(b), 0.0, 0
+    V, Z = [b / beta], []
+    H = np.zeros((maxit + 1, maxit))
+    res, y, k = 1.0, None, 0
+    for k in range(maxit):
+        z = precondition(V[k])
+        w = matvec(z)
+        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(w))):
+            return None, np.inf, k + 1
+        Z.append(z)
+        for _ in range(2):  # modified Gram-Schmidt, twice
+            for i in range(k + 1):
+                c = V[i] @ w
+                H[i, k] += c
+                w = w - c * V[i]
+        H[k + 1, k] = np.linalg.norm(w)
+        e1 = np.zeros(k + 2)
+        e1[0] = beta
+        y = np.linalg.lstsq(H[: k + 2, : k + 1], e1, rcond=None)[0]
+        res = float(np.linalg.norm(H[: k + 2, : k + 1] @ y - e1)) / beta
+        if res <= rtol or H[k + 1, k] <= 1e-14 * beta:
+            break
+        V.append(w / H[k + 1, k])
+    return np.array(Z).T @ y, res, k + 1
 
 
 def solve_multigrid(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 100,
