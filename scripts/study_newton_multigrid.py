@@ -47,6 +47,8 @@ def main():
         "V-full": dict(coarsening="full"),
         "W-full": dict(coarsening="full", gamma=2),
         "smoother": dict(levels=2),
+        "two-full-vanka": dict(levels=2, coarsening="full", smoother="vanka"),
+        "V-full-vanka": dict(coarsening="full", smoother="vanka"),
     }
     print("| grid | dtau | variant | factors (cycles 1-3) | geometric mean factor, second "
           "half of the cycles |")

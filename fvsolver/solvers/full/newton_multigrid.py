@@ -247,10 +247,14 @@ class NewtonMultigridLinear(Linear):
             self._factor(dtau)
         if self.lu is None:
             return None
-        mass, prob, xnorm = self.mass, self.prob, float(np.linalg.norm(x))
+        mass, prob, scale = self.mass, self.prob, self.prob.scales(x)
 
-        def matvec(v):  # the exact Jacobian action, a forward difference along v
-            h = 1e-7 * (1.0 + xnorm) / float(np.linalg.norm(v))
+        def matvec(v):
+            # the Jacobian action, a forward difference along v whose step moves no unknown
+            # by more than 1e-7 of its scale (as the coloured Jacobian's steps): a step
+            # 1e-7 (1 + |x|) / |v| moved the contact lines and the thin edge columns so far
+            # at 256x64 that GMRES converged on a wrong operator (assembled residual 39)
+            h = 1e-7 / max(float(np.max(np.abs(v) / scale)), 1e-300)
             return mass * v / dtau - (prob.residual(x + h * v) - r) / h
 
         dx, res, its = right_gmres(matvec, self.lu, r, self.rtol, self.max_krylov)
