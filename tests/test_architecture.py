@@ -185,6 +185,7 @@ def test_checkpoints_take_arrays_not_solver_modules():
 #: where a sparse factorisation may be called directly: the back-end interface itself, the
 #: multigrid preconditioner's coarse level and block smoothers, and the rectilinear oracle
 DIRECT_SPLU = {"fvsolver.solvers.direct", "fvsolver.solvers.full.projection",
+               "fvsolver.solvers.full.newton_multigrid",  # smoother blocks, coarsest grid
                "fvsolver.solvers.rectilinear.solver"}
 
 

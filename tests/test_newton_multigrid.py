@@ -145,3 +145,12 @@ def test_method_multigrid_refuses_another_linear_solver():
     with pytest.raises(InputError, match="method = 'multigrid'") as err:
         load_case(ROOT / "parabola-29deg", ["solver.method=multigrid", "solver.linear=superlu"])
     assert err.value.key == "solver.linear"
+
+
+def test_column_layout_is_the_column_multigrids():
+    from fvsolver.solvers.full.newton_multigrid import columns_of
+    from fvsolver.solvers.full.projection import _columns
+
+    for n, ny in ((3, 8), (8, 32), (4, 5)):
+        for a, b in zip(columns_of(n, ny), _columns(n, ny)):
+            np.testing.assert_array_equal(a, b)

@@ -29,7 +29,6 @@ import scipy.sparse.linalg as spla
 from fvsolver.solvers.full.grid_transfer import transfers
 from fvsolver.solvers.full.linear import Linear
 from fvsolver.solvers.full.problem import FullProblem
-from fvsolver.solvers.full.projection import _columns
 from fvsolver.solvers.full.stepping import pseudo_time
 
 
@@ -43,10 +42,22 @@ def coarse_problem(prob: FullProblem, coarsening: str = "full") -> FullProblem |
     return dataclasses.replace(prob, ny=ny // 2, nsigma=nc)
 
 
+def columns_of(n: int, ny: int) -> tuple[np.ndarray, np.ndarray]:
+    """The column of every unknown and of every row (FullProblem's order); a face j + 1/2
+    belongs to the column on its right, the contact lines and edge rows to the end columns
+    (the layout of :class:`fvsolver.solvers.full.projection.ColumnMultigrid`)."""
+    centre = np.tile(np.arange(ny), n)
+    face = np.tile(np.arange(1, ny), n)
+    below = np.tile(np.arange(ny), n - 1)
+    ucol = np.concatenate([centre, face, below, centre, np.arange(ny), [0], [ny - 1]])
+    rcol = np.concatenate([centre, face, centre, centre, [0, ny - 1]])
+    return ucol, rcol
+
+
 def column_groups(A: sp.csr_matrix, n: int, ny: int, colours: int = 4) -> list:
     """The smoother's groups (rows, unknowns, LU of the column blocks, A[rows]): the block
     step of :class:`fvsolver.solvers.full.projection.ColumnMultigrid`."""
-    ucol, rcol = _columns(n, ny)
+    ucol, rcol = columns_of(n, ny)
     coo = A.tocoo()
     same = rcol[coo.row] == ucol[coo.col]
     bd = sp.csr_matrix((coo.data[same], (coo.row[same], coo.col[same])), shape=A.shape)
@@ -64,7 +75,7 @@ def vanka_groups(A: sp.csr_matrix, prob: FullProblem, colours: int = 4) -> list:
     j = c (mod colours) form group c (disjoint for colours >= 2), solved at once; a face
     is updated by both its patches (multiplicative Schwarz)."""
     n, ny = prob.nsigma, prob.ny
-    ucol, rcol = _columns(n, ny)
+    ucol, rcol = columns_of(n, ny)
     vu = np.zeros(ucol.size, dtype=bool)
     vu[slice(*prob.offsets["v"])] = True
     vr = np.zeros(rcol.size, dtype=bool)
