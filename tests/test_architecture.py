@@ -186,9 +186,11 @@ def test_checkpoints_take_arrays_not_solver_modules():
 
 #: where a sparse factorisation may be called directly: the back-end interface itself, the
 #: multigrid preconditioner's coarse level and block smoothers, the projection sweep's line and
-#: surface solves, and the rectilinear oracle
+#: surface solves, the Newton-multigrid's smoother blocks and coarsest grid, and the
+#: rectilinear oracle
 DIRECT_SPLU = {"fvsolver.solvers.direct", "fvsolver.solvers.full.column_multigrid",
                "fvsolver.solvers.full.projection", "fvsolver.solvers.full.projection_surface",
+               "fvsolver.solvers.full.newton_multigrid",
                "fvsolver.verification.rectilinear.solver"}
 
 

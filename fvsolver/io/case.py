@@ -41,7 +41,7 @@ DICT_CASE = "<dict>"
 
 
 #: the [solver] methods that run the full solver
-FULL_METHODS = ("full", "auto", "projection")
+FULL_METHODS = ("full", "auto", "projection", "multigrid")
 
 
 @dataclass
@@ -111,7 +111,8 @@ class Case:
         s = self.settings.solver
         return SolverSettings(tol=s.tolerance, max_iter=s.max_iterations,
                               delta=s.regularisation, control=s.control, area=s.area,
-                              linear="projection" if s.method == "projection" else s.linear,
+                              linear={"projection": "projection", "multigrid": "newton-multigrid"}
+                              .get(s.method, s.linear),
                               clustering=self.clustering)
 
     def admissibility(self):
@@ -298,6 +299,11 @@ def _resolve(data: dict, directory: Path, file: str) -> Case:
         raise InputError(f"linear = {solver['linear']!r} with method = 'projection' (which "
                          "solves its steps by GMRES with the pressure-correction sweep); "
                          "allowed: 'auto'", key="solver.linear")
+    if solver["method"] == "multigrid" and solver["linear"] != "auto":
+        raise InputError(f"linear = {solver['linear']!r} with method = 'multigrid', whose "
+                         "linear solver is its own (GMRES preconditioned by the rediscretised "
+                         "multigrid cycle); allowed: linear = 'auto' (or leave it out)",
+                         key="solver.linear")
     if channel_table["shape"] != "flat" and resolved["grid"]["ny"] < 4:
         raise InputError(f"{resolved['grid']['ny']} is not allowed; allowed: ny >= 4 "
                          "(ny = 1 only for the flat bed)", key="grid.ny")
@@ -337,7 +343,8 @@ def _derive(settings: CaseSettings, rheology: Rheology, directory: Path, file: s
     refuse_oversized(settings.grid.ny, settings.grid.nsigma, transient=transient,
                      full=(solver.method in FULL_METHODS or transient)
                      and settings.channel.shape != "flat",
-                     linear=solver.linear, symmetric=channel_input.symmetric)
+                     linear={"projection": "projection", "multigrid": "newton-multigrid"}
+                     .get(solver.method, solver.linear), symmetric=channel_input.symmetric)
     if dimensional:
         if settings.channel.shape == "flat":
             raise InputError("'flat' has no width scale; use it in a dimensionless case",

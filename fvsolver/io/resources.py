@@ -138,9 +138,12 @@ def refuse_oversized(ny: int, nsigma: int, *, full: bool, transient: bool, linea
     """Refuse (InputError on ``grid.ny``) a grid whose estimated memory exceeds what this
     machine has, before solving, for the domain and the factorisation the solver will use:
     ``full`` for the full solver (else the asymptotic fields), ``transient`` for the physical-
-    time solver (the whole domain, a direct solver), ``linear`` the [solver] linear key."""
+    time solver (the whole domain, a direct solver), ``linear`` the linear solver the method
+    uses (the [solver] linear key, or the method's own: "projection", "newton-multigrid")."""
     # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
-    half = ny % 2 == 0 and linear != "multigrid" and symmetric and not transient
+    from fvsolver.options import WHOLE_DOMAIN_LINEAR
+
+    half = ny % 2 == 0 and linear not in WHOLE_DOMAIN_LINEAR and symmetric and not transient
     pardiso = False
     if full and linear in ("auto", "pardiso"):
         import importlib.util
