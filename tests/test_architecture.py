@@ -220,8 +220,6 @@ VERIFICATION = "fvsolver.verification"
 #: (the moves still to make, docs/index.md). A new module must be reached from an entry
 #: point, sit in the verification place, or be declared here with its reason.
 UNREACHED = {
-    # experiments that a solver may take up (docs/projection.md)
-    "fvsolver.solvers.full.pressure_multigrid_reference": "its NumPy reference (tests)",
     # script helpers (to move next to their scripts)
     "fvsolver.solvers.full.families": "scripts/fold_study.py and tests/test_arclength.py",
     "fvsolver.inference.synthetic": "scripts/make_synthetic_profiles.py and test_inverse",

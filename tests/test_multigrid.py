@@ -6,7 +6,7 @@ import pytest
 import sympy as sp
 
 from fvsolver.solvers.full import pressure_multigrid as mg
-from fvsolver.solvers.full.pressure_multigrid_reference import apply_reference, zebra_reference
+from fvsolver.verification.pressure_multigrid_reference import apply_reference, zebra_reference
 
 
 def _parabola(n, ny, eps=0.09):
