@@ -288,8 +288,8 @@ def test_smoke_run_and_coarse_grain_through_lammps(smoke):
 
 
 def test_smoke_dem_nc_passes_the_cf_checker(smoke):
-    """No failed check of weight HIGH (the checker takes about 8 s on dem.nc's 32
-    variables)."""
+    """Every check of every weight passes: no error, no warning (the checker takes about 8 s
+    on dem.nc's 32 variables)."""
     cc = pytest.importorskip("compliance_checker.runner")
     suite = cc.CheckSuite()
     suite.load_all_available_checkers()
@@ -299,7 +299,7 @@ def test_smoke_dem_nc_passes_the_cf_checker(smoke):
     assert not errors
     failed = [(r.weight, r.name, r.msgs) for r in groups
               if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
-    assert not [f for f in failed if f[0] >= 3], failed
+    assert failed == [], failed
 
 
 def test_compare_with_a_dem_nc_beside(tmp_path):
