@@ -108,7 +108,7 @@ def test_two_grid_cycle_contracts_on_the_step_matrix(dtau):
     assert np.exp(np.mean(np.log(g[4:]))) > 0.8, g
 
 
-@pytest.mark.parametrize("name", ["reference", "asymmetric, I-dependent laws"])
+@pytest.mark.parametrize("name", list(SCENES))
 def test_multigrid_reaches_the_coupled_solution_and_the_reference_residual(name):
     prob, x0 = scene_problem(name, 32, 8)
     coupled = pseudo_time(prob, x0, tol=1e-11, max_iter=100)
