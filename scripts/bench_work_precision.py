@@ -48,10 +48,12 @@ VARIANTS = {"coupled": {"linear": "superlu"},
             "newton-lu": {"sequence": False, "krylov": False, "dtau0": 1e3,
                           "linear": "superlu"},
             "projection": {"linear": "multigrid"},
-            "pressure-correction": {"linear": "projection"}}
+            "pressure-correction": {"linear": "projection"},
+            "newton-multigrid": {"linear": "newton-multigrid"}}
 LABELS = {"coupled": "coupled, SuperLU", "coupled-pardiso": "coupled, PARDISO",
           "newton-lu": "Newton-LU (yardstick)", "projection": "Newton-Krylov, column multigrid",
-          "pressure-correction": "Newton-Krylov, pressure-correction sweep"}
+          "pressure-correction": "Newton-Krylov, pressure-correction sweep",
+          "newton-multigrid": "Newton-Krylov, rediscretised multigrid"}
 GRIDS = ["16x4", "32x8", "64x16", "128x32", "256x64"]
 FIELDS = ["scene", "variant", "grid", "N", "status", "wall_s", "wall_min_s", "steps",
           "peak_mb", "width", "depth", "r_fit", "residual", "error"]
@@ -209,7 +211,11 @@ def main() -> int:
     ap.add_argument("--timeout", type=float, default=900.0)
     ap.add_argument("--redo", action="store_true", help="rerun rows already in the csv")
     ap.add_argument("--report", action="store_true", help="only the table and the figure")
+    ap.add_argument("--stem", default="work-precision",
+                    help="docs/STEM.csv and docs/STEM.png (default work-precision)")
     args = ap.parse_args()
+    global CSV, PNG
+    CSV, PNG = ROOT / "docs" / f"{args.stem}.csv", ROOT / "docs" / f"{args.stem}.png"
     machine = (f"{platform.machine()}, {os.cpu_count()} cores, Python "
                f"{platform.python_version()}, {datetime.now(UTC):%Y-%m-%d %H:%M} UTC")
     rows = load()
