@@ -37,7 +37,8 @@ def mms():
 
 def _run(m, prob, xs, k, t_end=T, forcing=None):
     forcing = forcing or (lambda t: m.sources(NS, NY, t))
-    r = integrate(prob, xs, TransientSettings(fixed_dt=t_end / k, t_end=t_end, tol=1e-14,
+    # tol = 0: never "steady" (the start is a steady state of the t = 0 sources to round-off)
+    r = integrate(prob, xs, TransientSettings(fixed_dt=t_end / k, t_end=t_end, tol=0.0,
                                               rtol=1e-8), forcing=forcing)
     assert r.t == pytest.approx(t_end, rel=1e-12) and r.steps == k
     return r.x
