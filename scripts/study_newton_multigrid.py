@@ -19,12 +19,14 @@ from fvsolver.solvers.full.newton_multigrid import NewtonMultigrid, contraction
 CASE = Path(__file__).resolve().parents[1] / "cases" / "parabola-29deg"
 
 
-def converged(ny, n, case="parabola-29deg"):
+def converged(ny, n, case="parabola-29deg", start="converged"):
     c = load_case(CASE.parent / case)
     asym = solve_asymptotic(c.channel, c.rheology, c.theta, c.epsilon, c.I_char)
     prob = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, c.froude, c.I_char, n, ny)
-    sol = pseudo_time(prob, initial_state(prob, asym), tol=1e-10, max_iter=100)
-    return prob, sol.x
+    x0 = initial_state(prob, asym)
+    if start == "asymptotic":
+        return prob, x0
+    return prob, pseudo_time(prob, x0, tol=1e-10, max_iter=100).x
 
 
 def main():
@@ -34,6 +36,8 @@ def main():
     ap.add_argument("--variants", default="two-full,two-y,two-galerkin-full")
     ap.add_argument("--cycles", type=int, default=40)
     ap.add_argument("--case", default="parabola-29deg")
+    ap.add_argument("--start", default="converged", choices=["converged", "asymptotic"],
+                    help="the state the step matrices are linearised at")
     ap.add_argument("--krylov", action="store_true",
                     help="GMRES iterations (right-preconditioned, to 1e-8) instead of factors")
     a = ap.parse_args()
@@ -49,13 +53,15 @@ def main():
         "smoother": dict(levels=2),
         "two-full-vanka": dict(levels=2, coarsening="full", smoother="vanka"),
         "V-full-vanka": dict(coarsening="full", smoother="vanka"),
+        "V-full-geo": dict(coarsening="full", geometry=True),
+        "two-full-geo": dict(levels=2, coarsening="full", geometry=True),
     }
     print("| grid | dtau | variant | factors (cycles 1-3) | geometric mean factor, second "
           "half of the cycles |")
     print("| --- | --- | --- | --- | --- |")
     for gtxt in a.grids.split(","):
         ny, n = map(int, gtxt.split("x"))
-        prob, x = converged(ny, n, a.case)
+        prob, x = converged(ny, n, a.case, a.start)
         jac = prob.jacobian(x)
         for dt in map(float, a.dtau.split(",")):
             for v in a.variants.split(","):
@@ -63,13 +69,20 @@ def main():
                 if v == "smoother":  # no coarse correction: the column-block sweeps alone
                     mg.grids[0].P = 0.0 * mg.grids[0].P
                 if a.krylov:
-                    its, res = gmres_count(mg.grids[0].A, mg)
+                    its, res = gmres_count(A_true(prob, jac, dt), mg)
                     print(f"| {gtxt} | {dt:g} | {v} | {its} | {res:.1e} |", flush=True)
                     continue
                 f = contraction(mg, cycles=a.cycles)
                 tail = float(np.exp(np.mean(np.log(f[len(f) // 2:]))))
                 print(f"| {gtxt} | {dt:g} | {v} | {', '.join(f'{q:.3g}' for q in f[:3])} | "
                       f"{tail:.3g} |", flush=True)
+
+
+def A_true(prob, jac, dt):
+    """The finest step matrix with the whole Jacobian (the cycle's own may leave terms out)."""
+    import scipy.sparse as sp
+
+    return (sp.diags(prob.mass() / dt) - jac).tocsr()
 
 
 def gmres_count(A, pre, tol=1e-8, maxit=150, seed=1):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from fvsolver.errors import InputError
 from fvsolver.io.case import load_case
@@ -154,3 +155,43 @@ def test_column_layout_is_the_column_multigrids():
     for n, ny in ((3, 8), (8, 32), (4, 5)):
         for a, b in zip(columns_of(n, ny), _columns(n, ny)):
             np.testing.assert_array_equal(a, b)
+
+
+def test_gmres_with_the_cycle_converges_at_small_dtau():
+    """Measured (docs/projection.md section 6, small dtau): at dtau = 1e-4 from the asymptotic
+    start the continuity rows' direct dependence on the surface and the contact lines, O(1)
+    against the O(dtau) lubrication path through which a column block controls its surface,
+    made the column-block smoother diverge (sweep radius 1.5e3 at 16x4) and GMRES stall at a
+    residual 0.95 after 150 iterations; the cycle built without those terms (GMRES still on
+    the whole step matrix) converges in 35. The default; geometry=True is the old cycle."""
+    from fvsolver.solvers.full.newton_multigrid import right_gmres
+
+    prob, x0 = scene_problem("reference", 16, 4)
+    jac = prob.jacobian(x0)
+    A = (sp.diags(prob.mass() / 1e-4) - jac).tocsr()  # the whole step matrix
+    b = np.random.default_rng(1).standard_normal(prob.size)
+    its = {}
+    for geometry in (False, True):
+        mg = NewtonMultigrid(prob, x0, jac=jac, geometry=geometry).factor(1e-4)
+        z, res, k = right_gmres(lambda v: A @ v, mg, b, 1e-7, 60)
+        its[geometry] = k if res <= 1e-7 else None
+        if its[geometry] is not None:  # the true residual, not only GMRES's own
+            assert np.linalg.norm(A @ z - b) <= 1e-6 * np.linalg.norm(b)
+    assert its[False] is not None and its[False] <= 45, its
+    assert its[True] is None, its  # the old cycle: the failure this guards against
+    # the default cycle is the one without the geometry terms
+    assert not NewtonMultigrid(prob, x0, jac=jac, levels=2).geometry
+
+
+def test_without_geometry_drops_only_the_continuity_rows_geometry_terms():
+    from fvsolver.solvers.full.newton_multigrid import without_geometry
+
+    prob, x0 = scene_problem("reference", 16, 4)
+    jac = sp.csr_matrix(prob.jacobian(x0))
+    d = (jac - without_geometry(jac, prob)).tocoo()
+    rs, a, b = prob.row_slices()["c"], prob.offsets["s"][0], prob.offsets["yr"][1]
+    assert d.nnz > 0
+    assert np.all((d.row > rs.start) & (d.row < rs.stop) & (d.col >= a) & (d.col < b))
+    # every such entry is gone; the constraint row (c[0, 0]) keeps its d/ds
+    kept = without_geometry(jac, prob).tocsr()
+    assert kept[rs.start + 1 : rs.stop, a:b].nnz == 0 and kept[rs.start, a:b].nnz > 0

@@ -96,6 +96,16 @@ def vanka_groups(A: sp.csr_matrix, prob: FullProblem, colours: int = 4) -> list:
     return groups
 
 
+def without_geometry(jac: sp.csr_matrix, prob: FullProblem) -> sp.csr_matrix:
+    """``jac`` without the continuity rows' direct dependence on the geometry unknowns
+    (s, yl, yr); the flux/area constraint row keeps its own (docs/projection.md section 6)."""
+    coo = jac.tocoo()
+    rs = prob.row_slices()["c"]
+    a, b = prob.offsets["s"][0], prob.offsets["yr"][1]
+    drop = ((coo.row > rs.start) & (coo.row < rs.stop) & (coo.col >= a) & (coo.col < b))
+    return sp.csr_matrix((coo.data[~drop], (coo.row[~drop], coo.col[~drop])), shape=jac.shape)
+
+
 @dataclass
 class Grid:
     """One level: its problem, the state it is linearised at, its Jacobian and (after
@@ -119,12 +129,16 @@ class NewtonMultigrid:
     "galerkin" (R A P, for comparison); ``gamma`` 1 (V) or 2 (W)."""
 
     def __init__(self, prob, x, jac=None, levels=8, coarsening="full", colours=4, pre=1,
-                 post=1, gamma=1, coarse="rediscretised", min_ny=4, smoother="column"):
+                 post=1, gamma=1, coarse="rediscretised", min_ny=4, smoother="column",
+                 geometry=False):
         self.pre, self.post, self.gamma, self.colours = pre, post, gamma, colours
         self.smoother = smoother
         self.coarse = coarse
-        jac = prob.jacobian(x) if jac is None else jac
-        self.grids = [Grid(prob, x, sp.csr_matrix(jac))]
+        jac = sp.csr_matrix(prob.jacobian(x) if jac is None else jac)
+        #: False: every level's step matrix (and so smoother and coarse solve) is built without
+        #: the continuity rows' d/d(s, yl, yr) (GMRES still applies the whole Jacobian)
+        self.geometry = geometry
+        self.grids = [Grid(prob, x, jac if geometry else without_geometry(jac, prob))]
         while len(self.grids) < levels:
             g = self.grids[-1]
             pc = coarse_problem(g.prob, coarsening)
@@ -133,6 +147,8 @@ class NewtonMultigrid:
             g.P, g.R, restrict = transfers(pc, g.prob)
             xc = restrict @ g.x
             jc = None if coarse == "galerkin" else sp.csr_matrix(pc.jacobian(xc))
+            if jc is not None and not geometry:
+                jc = without_geometry(jc, pc)
             self.grids.append(Grid(pc, xc, jc))
         self.jacobian_calls = len(self.grids) if coarse != "galerkin" else 1
 
@@ -165,8 +181,7 @@ class NewtonMultigrid:
                 tot += g.lu.L.nnz + g.lu.U.nnz
         return tot
 
-    @staticmethod
-    def _smooth(g, x, b, order):
+    def _smooth(self, g, x, b, order):
         for c in order:
             rows, cols, lu, a_rows = g.groups[c]
             x[cols] += lu.solve(b[rows] - a_rows @ x)
