@@ -16,11 +16,12 @@ against the size of their coupling to the other columns.
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from fvsolver.solvers.full.newton_multigrid import NewtonMultigrid, columns_of
-from study_newton_multigrid import converged  # noqa: E402  (same folder)
 
 
 def block_jacobi(A, ucol, rcol):
@@ -45,6 +46,9 @@ def main():
     ap.add_argument("--start", default="asymptotic", choices=["converged", "asymptotic"])
     ap.add_argument("--dtau", default="1,1e-2,1e-4,1e-6")
     a = ap.parse_args()
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from study_newton_multigrid import converged
+
     ny, n = map(int, a.grid.split("x"))
     prob, x = converged(ny, n, start=a.start)
     J = prob.jacobian(x).toarray()
@@ -61,7 +65,7 @@ def main():
     Jng = np.where(crow[:, None] & geo[None, :], 0.0, J)
     print(f"{a.grid}, {a.start} state, N = {N}")
     for dt in map(float, a.dtau.split(",")):
-        mg = NewtonMultigrid(prob, x, jac=J, levels=2).factor(dt)
+        mg = NewtonMultigrid(prob, x, jac=J, levels=2, geometry=True).factor(dt)
         f, c = mg.grids
         A = f.A.toarray()
         cb = [np.linalg.cond(A[np.ix_(rcol == j, ucol == j)]) for j in range(ny)]

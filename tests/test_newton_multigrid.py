@@ -149,8 +149,8 @@ def test_method_multigrid_refuses_another_linear_solver():
 
 
 def test_column_layout_is_the_column_multigrids():
-    from fvsolver.solvers.full.newton_multigrid import columns_of
     from fvsolver.solvers.full.column_multigrid import _columns
+    from fvsolver.solvers.full.newton_multigrid import columns_of
 
     for n, ny in ((3, 8), (8, 32), (4, 5)):
         for a, b in zip(columns_of(n, ny), _columns(n, ny)):
