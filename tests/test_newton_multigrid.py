@@ -172,7 +172,8 @@ def test_gmres_with_the_cycle_converges_at_small_dtau():
     b = np.random.default_rng(1).standard_normal(prob.size)
     its = {}
     for geometry in (False, True):
-        mg = NewtonMultigrid(prob, x0, jac=jac, geometry=geometry).factor(1e-4)
+        mg = NewtonMultigrid(prob, x0, jac=jac, geometry=geometry, woodbury_below=0.0)
+        mg.factor(1e-4)
         z, res, k = right_gmres(lambda v: A @ v, mg, b, 1e-7, 60)
         its[geometry] = k if res <= 1e-7 else None
         if its[geometry] is not None:  # the true residual, not only GMRES's own
@@ -181,6 +182,26 @@ def test_gmres_with_the_cycle_converges_at_small_dtau():
     assert its[True] is None, its  # the old cycle: the failure this guards against
     # the default cycle is the one without the geometry terms
     assert not NewtonMultigrid(prob, x0, jac=jac, levels=2).geometry
+
+
+def test_woodbury_correction_for_the_dropped_geometry_terms_keeps_gmres_flat():
+    """The dropped terms are nonzero in the ny + 2 geometry columns only, so the cycle for the
+    reduced matrix leaves GMRES about ny + 2 extra iterations at small dtau (measured 35, 53,
+    86, 150 at 16x4 ... 128x32, dtau = 1e-4); corrected exactly by Sherman-Morrison-Woodbury
+    (ny + 2 cycles per factorisation) 23, 24, 27."""
+    from fvsolver.solvers.full.newton_multigrid import right_gmres
+
+    prob, x0 = scene_problem("reference", 32, 8)
+    jac = prob.jacobian(x0)
+    A = (sp.diags(prob.mass() / 1e-4) - jac).tocsr()
+    b = np.random.default_rng(1).standard_normal(prob.size)
+    its = {}
+    for below in (0.0, 1e-3):
+        mg = NewtonMultigrid(prob, x0, jac=jac, woodbury_below=below).factor(1e-4)
+        z, res, k = right_gmres(lambda v: A @ v, mg, b, 1e-7, 80)
+        assert res <= 1e-7 and np.linalg.norm(A @ z - b) <= 1e-6 * np.linalg.norm(b)
+        its[below] = k
+    assert its[1e-3] <= 32 and its[0.0] >= 40, its
 
 
 def test_without_geometry_drops_only_the_continuity_rows_geometry_terms():

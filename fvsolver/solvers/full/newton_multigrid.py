@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -130,7 +131,7 @@ class NewtonMultigrid:
 
     def __init__(self, prob, x, jac=None, levels=8, coarsening="full", colours=4, pre=1,
                  post=1, gamma=1, coarse="rediscretised", min_ny=4, smoother="column",
-                 geometry=False):
+                 geometry=False, woodbury_below=1e-3):
         self.pre, self.post, self.gamma, self.colours = pre, post, gamma, colours
         self.smoother = smoother
         self.coarse = coarse
@@ -139,6 +140,13 @@ class NewtonMultigrid:
         #: the continuity rows' d/d(s, yl, yr) (GMRES still applies the whole Jacobian)
         self.geometry = geometry
         self.grids = [Grid(prob, x, jac if geometry else without_geometry(jac, prob))]
+        #: the whole step matrix is A' + C, C = -(the dropped Jacobian entries), nonzero in
+        #: ny + 2 columns only (s, yl, yr); at dtau <= woodbury_below the cycle is corrected
+        #: for C exactly (Sherman-Morrison-Woodbury with the cycle for A'^-1: ny + 2 cycles
+        #: per factorisation), otherwise GMRES needs about ny + 2 more iterations
+        self.woodbury_below = woodbury_below
+        self._dropped = None if geometry else (self.grids[0].jac - jac).tocsc()
+        self._wb = None
         while len(self.grids) < levels:
             g = self.grids[-1]
             pc = coarse_problem(g.prob, coarsening)
@@ -168,6 +176,12 @@ class NewtonMultigrid:
                     g.groups = vanka_groups(g.A, g.prob, self.colours)
                 else:
                     g.groups = column_groups(g.A, g.prob.nsigma, g.prob.ny, self.colours)
+        self._wb = None
+        if self._dropped is not None and dtau <= self.woodbury_below:
+            cols = np.unique(self._dropped.tocoo().col)
+            c = self._dropped[:, cols].toarray()
+            bc = np.column_stack([self.cycle(c[:, i]) for i in range(cols.size)])
+            self._wb = (cols, bc, sla.lu_factor(np.eye(cols.size) + bc[cols]))
         return self
 
     @property
@@ -201,7 +215,11 @@ class NewtonMultigrid:
         return x
 
     def __call__(self, b):
-        return self.cycle(np.asarray(b, dtype=float))
+        z = self.cycle(np.asarray(b, dtype=float))
+        if self._wb is not None:  # (A' + C)^-1 = B - B C (I + E^T B C)^-1 E^T B, B ~ A'^-1
+            cols, bc, k = self._wb
+            z = z - bc @ sla.lu_solve(k, z[cols])
+        return z
 
 
 def contraction(mg: NewtonMultigrid, cycles: int = 12, seed: int = 0) -> list:
