@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -96,6 +97,16 @@ def vanka_groups(A: sp.csr_matrix, prob: FullProblem, colours: int = 4) -> list:
     return groups
 
 
+def without_geometry(jac: sp.csr_matrix, prob: FullProblem) -> sp.csr_matrix:
+    """``jac`` without the continuity rows' direct dependence on the geometry unknowns
+    (s, yl, yr); the flux/area constraint row keeps its own (docs/projection.md section 6)."""
+    coo = jac.tocoo()
+    rs = prob.row_slices()["c"]
+    a, b = prob.offsets["s"][0], prob.offsets["yr"][1]
+    drop = ((coo.row > rs.start) & (coo.row < rs.stop) & (coo.col >= a) & (coo.col < b))
+    return sp.csr_matrix((coo.data[~drop], (coo.row[~drop], coo.col[~drop])), shape=jac.shape)
+
+
 @dataclass
 class Grid:
     """One level: its problem, the state it is linearised at, its Jacobian and (after
@@ -119,12 +130,23 @@ class NewtonMultigrid:
     "galerkin" (R A P, for comparison); ``gamma`` 1 (V) or 2 (W)."""
 
     def __init__(self, prob, x, jac=None, levels=8, coarsening="full", colours=4, pre=1,
-                 post=1, gamma=1, coarse="rediscretised", min_ny=4, smoother="column"):
+                 post=1, gamma=1, coarse="rediscretised", min_ny=4, smoother="column",
+                 geometry=False, woodbury_below=1e-3):
         self.pre, self.post, self.gamma, self.colours = pre, post, gamma, colours
         self.smoother = smoother
         self.coarse = coarse
-        jac = prob.jacobian(x) if jac is None else jac
-        self.grids = [Grid(prob, x, sp.csr_matrix(jac))]
+        jac = sp.csr_matrix(prob.jacobian(x) if jac is None else jac)
+        #: False: every level's step matrix (and so smoother and coarse solve) is built without
+        #: the continuity rows' d/d(s, yl, yr) (GMRES still applies the whole Jacobian)
+        self.geometry = geometry
+        self.grids = [Grid(prob, x, jac if geometry else without_geometry(jac, prob))]
+        #: the whole step matrix is A' + C, C = -(the dropped Jacobian entries), nonzero in
+        #: ny + 2 columns only (s, yl, yr); at dtau <= woodbury_below the cycle is corrected
+        #: for C exactly (Sherman-Morrison-Woodbury with the cycle for A'^-1: ny + 2 cycles
+        #: per factorisation), otherwise GMRES needs about ny + 2 more iterations
+        self.woodbury_below = woodbury_below
+        self._dropped = None if geometry else (self.grids[0].jac - jac).tocsc()
+        self._wb = None
         while len(self.grids) < levels:
             g = self.grids[-1]
             pc = coarse_problem(g.prob, coarsening)
@@ -133,6 +155,8 @@ class NewtonMultigrid:
             g.P, g.R, restrict = transfers(pc, g.prob)
             xc = restrict @ g.x
             jc = None if coarse == "galerkin" else sp.csr_matrix(pc.jacobian(xc))
+            if jc is not None and not geometry:
+                jc = without_geometry(jc, pc)
             self.grids.append(Grid(pc, xc, jc))
         self.jacobian_calls = len(self.grids) if coarse != "galerkin" else 1
 
@@ -152,6 +176,12 @@ class NewtonMultigrid:
                     g.groups = vanka_groups(g.A, g.prob, self.colours)
                 else:
                     g.groups = column_groups(g.A, g.prob.nsigma, g.prob.ny, self.colours)
+        self._wb = None
+        if self._dropped is not None and dtau <= self.woodbury_below:
+            cols = np.unique(self._dropped.tocoo().col)
+            c = self._dropped[:, cols].toarray()
+            bc = np.column_stack([self.cycle(c[:, i]) for i in range(cols.size)])
+            self._wb = (cols, bc, sla.lu_factor(np.eye(cols.size) + bc[cols]))
         return self
 
     @property
@@ -165,8 +195,7 @@ class NewtonMultigrid:
                 tot += g.lu.L.nnz + g.lu.U.nnz
         return tot
 
-    @staticmethod
-    def _smooth(g, x, b, order):
+    def _smooth(self, g, x, b, order):
         for c in order:
             rows, cols, lu, a_rows = g.groups[c]
             x[cols] += lu.solve(b[rows] - a_rows @ x)
@@ -186,7 +215,11 @@ class NewtonMultigrid:
         return x
 
     def __call__(self, b):
-        return self.cycle(np.asarray(b, dtype=float))
+        z = self.cycle(np.asarray(b, dtype=float))
+        if self._wb is not None:  # (A' + C)^-1 = B - B C (I + E^T B C)^-1 E^T B, B ~ A'^-1
+            cols, bc, k = self._wb
+            z = z - bc @ sla.lu_solve(k, z[cols])
+        return z
 
 
 def contraction(mg: NewtonMultigrid, cycles: int = 12, seed: int = 0) -> list:
