@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import time
 from pathlib import Path
 
@@ -26,7 +27,7 @@ from fvsolver.solvers.full.transient import TransientSettings, integrate
 
 def run(case_dir, fr, ny, n, t_end, wall, out: Path, start: Path | None = None,
         clustering: float | None = None, rtol: float = 1e-4, dt_max: float = np.inf,
-        tag_extra: str = "", dt0: float = 1e-3, error_norm: str = "rms"):
+        tag_extra: str = "", dt0: float = 1e-3, error_norm: str = "max"):
     start_file = start
     sets = {"flow.froude": fr, "grid.ny": ny, "grid.nsigma": n}
     if clustering is not None:
@@ -89,15 +90,15 @@ def extra(prob, x, d):
     return d
 
 
-def late_figure(out: Path, tags: list[str], path: Path) -> Path:
-    """Contact lines, edge and centre velocity, max |v| and the time step against linear
-    time, one column per run (the .npz files of earlier runs)."""
+def late_figure(out: Path, tags: list[str], path: Path, case_dir: str) -> Path:
+    """Contact lines, edge and centre velocity, max |v|, the time step and the fastest
+    column against linear time, one column per run (the .npz files of earlier runs)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(4, len(tags), figsize=(4 * len(tags), 9), squeeze=False)
+    fig, ax = plt.subplots(5, len(tags), figsize=(4 * len(tags), 11), squeeze=False)
     for i, tag in enumerate(tags):
         d = np.load(out / f"{tag}.npz")
         t = d["t"]
@@ -109,7 +110,16 @@ def late_figure(out: Path, tags: list[str], path: Path) -> Path:
         ax[2, i].semilogy(t, d["max_abs_v"], label="max |v|")
         if "dt" in d and len(d["dt"]) == len(t):
             ax[3, i].semilogy(t[1:], d["dt"][1:], label="time step")
-        ax[3, i].set_xlabel("t (units of H/U)")
+        ny, n = (int(v) for v in re.search(r"-(\d+)x(\d+)", tag).groups())
+        c = load_case(case_dir, {"grid.ny": ny, "grid.nsigma": n})
+        p = FullProblem(c.channel, c.rheology, c.theta, c.epsilon, 0.0, c.I_char, n, ny,
+                        clustering=c.clustering)
+        xi = p.fields(d["x"])[0].xi  # the columns' centres (fixed in xi)
+        xj = xi[np.asarray(d["j_umax"])]
+        ax[4, i].plot(t, np.minimum(xj, 1.0 - xj), ".", ms=2,
+                      label="fastest column: xi from the nearer edge")
+        ax[4, i].set_ylim(0.0, 0.52)
+        ax[4, i].set_xlabel("t (units of H/U)")
         for a in ax[:, i]:
             a.legend(fontsize=7)
     fig.tight_layout()
@@ -133,8 +143,8 @@ def main():
     ap.add_argument("--rtol", type=float, default=1e-4, help="local error tolerance")
     ap.add_argument("--dt-max", type=float, default=np.inf, help="the largest time step")
     ap.add_argument("--dt0", type=float, default=1e-3, help="the first time step")
-    ap.add_argument("--error-norm", default="rms", choices=("rms", "max"),
-                    help="the norm of the local error estimate")
+    ap.add_argument("--error-norm", default="max", choices=("max", "rms"),
+                    help="the norm of the local error estimate (max, the solver's default)")
     ap.add_argument("--tag", default="", help="appended to each run's file names")
     ap.add_argument("--clustering", type=float, default=None,
                     help="[grid] clustering (default: the case's)")
@@ -144,7 +154,7 @@ def main():
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     if a.late_figure:
-        print(late_figure(out, a.late_figure, out / f"late{a.tag}.png"))
+        print(late_figure(out, a.late_figure, out / f"late{a.tag}.png", a.case))
         return
     rows = []
     for g in a.grids:
