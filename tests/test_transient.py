@@ -199,3 +199,18 @@ def test_fr10_from_the_asymptotic_state_the_first_step_converges():
     r = integrate(prob, x0, TransientSettings(t_end=1.0))
     assert r.status == "t_end" and r.counts["first_retry"] == 1
     assert abs(prob.area_of(r.x) - prob.area) < 1e-13
+
+
+def test_clustered_columns_reach_a_tight_steady_tolerance():
+    """Clustered 16 x 4 at Fr = 2 to max |R| <= 1e-11: the polishing Newton refreshes its stale
+    matrix instead of accepting small increments at a residual floor (it stalled at 2.5e-6
+    while dt grew to 1e308 and the error estimate overflowed)."""
+    c = load_case("cases/parabola-29deg", {"grid.ny": 16, "grid.nsigma": 4, "flow.froude": FR})
+    args = (c.channel, c.rheology, c.theta, c.epsilon, FR, c.I_char, 4, 16)
+    start = FullProblem(*args, clustering=c.clustering)
+    x0 = initial_state(start, solve_asymptotic(c.channel, c.rheology, c.theta, c.epsilon,
+                                               c.I_char))
+    prob = FullProblem(*args, control="area", area=start.area_of(x0), clustering=c.clustering)
+    r = integrate(prob, x0, TransientSettings(tol=1e-11, max_steps=400))
+    assert r.status == "steady" and np.max(np.abs(prob.residual(r.x))) <= 1e-11
+    assert r.t < 1e12  # no runaway of the step at a floor

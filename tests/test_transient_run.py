@@ -75,3 +75,20 @@ def test_the_error_norm_is_a_case_key_and_both_reach_the_same_steady_state(tmp_p
                  "solver.transient_error_norm='l2'", "--out", str(tmp_path / "bad")]) == 2
     err = capsys.readouterr().err
     assert "transient_error_norm" in err and "rms" in err
+
+
+def test_the_transient_runs_on_the_cases_columns(tmp_path):
+    """The case's clustered columns (the default), as every other file of the run: the
+    transient's solution.nc and transient.nc share asymptotic.nc's xi (a transient that
+    ignored [grid] clustering wrote uniform xi under column_clustering = 0.7)."""
+    from fvsolver.io.schema import SCHEMA
+
+    out = tmp_path / "out"
+    assert main(["run", "cases/parabola-29deg", *SETS, "--set", "flow.t_end=1",
+                 "--out", str(out)]) == 0
+    with netCDF4.Dataset(out / "asymptotic.nc") as ds:
+        xi = np.array(ds["xi"][:])
+    with netCDF4.Dataset(out / "transient.nc") as ds:
+        assert np.array_equal(np.array(ds["xi"][:]), xi)
+        assert ds.column_clustering == SCHEMA["grid"]["clustering"].default > 0
+    assert not np.allclose(np.diff(xi), np.diff(xi)[0])  # clustered, not uniform

@@ -158,7 +158,8 @@ def run_transient(case: Case, out: Path, resume: bool = False):
     st = case.settings.solver
     area = st.area
     start = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
-                        case.I_char, case.nsigma, case.ny, st.regularisation)
+                        case.I_char, case.nsigma, case.ny, st.regularisation,
+                        clustering=case.clustering)
     asym = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
     x0 = initial_state(start, asym)
     if st.control == "flux":
@@ -166,7 +167,8 @@ def run_transient(case: Case, out: Path, resume: bool = False):
         log.info(f"transient: an x-invariant flow conserves its cross-section, so the flux is "
                  f"an outcome: the area is held at the asymptotic state's, {area:.12g}")
     prob = FullProblem(case.channel, case.rheology, case.theta, case.epsilon, case.froude,
-                       case.I_char, case.nsigma, case.ny, st.regularisation, "area", area)
+                       case.I_char, case.nsigma, case.ny, st.regularisation, "area", area,
+                       clustering=case.clustering)
     t0 = 0.0
     path = out / "transient.nc"
     attrs = {**case_attributes(case), "area": area}

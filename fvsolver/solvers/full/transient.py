@@ -125,7 +125,9 @@ def error_factor(ts: list[float], t_new: float) -> float:
     """C_c / (C_p - C_c): the local error of BDF2 is this times (corrector - predictor), the
     predictor the quadratic through the last three states (constants from x = (t - t_new)^3,
     for which BDF2 and the predictor are not exact)."""
-    cube = lambda t: (t - t_new) ** 3  # noqa: E731
+    # in units of the step (the ratio is scale-free): no overflow when t reaches 1e100
+    unit = t_new - ts[-1]
+    cube = lambda t: ((t - t_new) / unit) ** 3  # noqa: E731
     alpha, c = bdf_coefficients(ts[-2:], t_new)
     xc = -float(np.dot(c, [cube(t) for t in ts[-2:]])) / alpha  # solves alpha x + c.x = x' = 0
     xp = _extrapolate(ts[-3:], [cube(t) for t in ts[-3:]], t_new)
@@ -230,7 +232,14 @@ def integrate(prob: FullProblem, x0: np.ndarray, settings: TransientSettings | N
                     ok = True
                     break
             if (ok or small) and admissible(prob, xn):
-                return xn, xp
+                if ok or not polish or attempt == 1 or (newton.fresh and newton.alpha == alpha):
+                    return xn, xp
+                # polishing stalled on a stale matrix (the increments small, the residual
+                # above the steady tolerance: at large dt the run would grow dt for ever at
+                # that floor): once more with a fresh one
+                counts["polish_refresh"] = counts.get("polish_refresh", 0) + 1
+                newton.refresh(xp, omega, alpha)
+                continue
             counts["newton_failures"] += 1
             if newton.fresh and attempt == 0 and newton.alpha == alpha:
                 break
