@@ -192,9 +192,13 @@ def report(rows: list[dict], machine: str) -> str:
         ax.set_ylabel("|width - Richardson extrapolation|")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(f"work-precision: the grids 16x4 ... 256x64 from left to right on each line "
-                 f"(same discrete solution for every method); {machine}, a shared machine",
-                 fontsize=8)
+    import textwrap
+
+    grids = sorted({r["grid"] for r in rows}, key=lambda g: int(g.split("x")[0]))
+    title = (f"work-precision: the grids {grids[0]} ... {grids[-1]} from left to right on "
+             f"each line (same discrete solution for every method); {machine}, a shared "
+             "machine")
+    fig.suptitle("\n".join(textwrap.wrap(title, 50 * max(len(scenes), 1))), fontsize=8)
     fig.tight_layout()
     fig.savefig(PNG, dpi=120)
     plt.close(fig)
