@@ -41,7 +41,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fvsolver.solvers.full.linear import Linear, jfnk_step
+from fvsolver.solvers.full.linear import PreconditionedKrylov
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.stepping import pseudo_time
 
@@ -212,7 +212,7 @@ class ColumnMultigrid(SemiCoarsening):
             ny //= 2
 
 
-class MultigridLinear(Linear):
+class MultigridLinear(PreconditionedKrylov):
     """Drop-in for ``fvsolver.solvers.full.linear.Linear``: GMRES on the exact
     (finite-difference) Jacobian action, preconditioned by :class:`ColumnMultigrid` built from the
     coloured Jacobian.
@@ -239,17 +239,6 @@ class MultigridLinear(Linear):
             self.lu = None
         self.dtau = dtau
         self.factorisations += 1
-
-    def solve(self, x, r, dtau):
-        if self.fresh and dtau != self.dtau:
-            self._factor(dtau)
-        if self.lu is None:
-            return None
-        dx, its = jfnk_step(self.prob, self.mass, x, r, dtau, self.lu, self.rtol,
-                            self.max_krylov, self.accept)
-        self.krylov_iterations += its
-        self.solves += 1
-        return dx
 
 
 @dataclass

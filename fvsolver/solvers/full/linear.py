@@ -95,3 +95,21 @@ def jfnk_step(prob, mass, x, r, dtau, precondition, rtol: float, restart: int,
         if not res <= accept:
             return None, count[0]
     return dx, count[0]
+
+
+class PreconditionedKrylov(Linear):
+    """A :class:`Linear` whose every implicit step is GMRES on the exact Jacobian action
+    (:func:`jfnk_step`), preconditioned by ``self.lu``, a callable that the subclass's
+    ``_factor(dtau)`` builds (None: singular, the step is rejected); used by the column
+    multigrid and the pressure-correction sweep."""
+
+    def solve(self, x, r, dtau):
+        if self.fresh and dtau != self.dtau:
+            self._factor(dtau)
+        if self.lu is None:
+            return None
+        dx, its = jfnk_step(self.prob, self.mass, x, r, dtau, self.lu, self.rtol,
+                            self.max_krylov, self.accept)
+        self.krylov_iterations += its
+        self.solves += 1
+        return dx

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fvsolver.solvers.full.linear import Linear, jfnk_step
+from fvsolver.solvers.full.linear import PreconditionedKrylov
 from fvsolver.solvers.full.pressure_multigrid import PoissonMultigrid
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.projection_surface import SurfaceSolve
@@ -167,7 +167,7 @@ class ProjectionSweep:
         return z
 
 
-class ProjectionLinear(Linear):
+class ProjectionLinear(PreconditionedKrylov):
     """Drop-in for ``fvsolver.solvers.full.linear.Linear``: GMRES(``max_krylov``) on the
     exact Jacobian action, preconditioned by one :class:`ProjectionSweep` built from the
     coloured Jacobian; ``solve`` returns None when GMRES ends above ``accept`` (the caller
@@ -194,17 +194,6 @@ class ProjectionLinear(Linear):
             self.lu = None
         self.dtau = dtau
         self.factorisations += 1
-
-    def solve(self, x, r, dtau):
-        if self.fresh and dtau != self.dtau:
-            self._factor(dtau)
-        if self.lu is None:
-            return None
-        dx, its = jfnk_step(self.prob, self.mass, x, r, dtau, self.lu, self.rtol,
-                            self.max_krylov, self.accept)
-        self.krylov_iterations += its
-        self.solves += 1
-        return dx
 
 
 @dataclass
