@@ -43,7 +43,7 @@ import scipy.sparse.linalg as spla
 
 from fvsolver.solvers.full.linear import PreconditionedKrylov
 from fvsolver.solvers.full.problem import FullProblem
-from fvsolver.solvers.full.stepping import pseudo_time
+from fvsolver.solvers.full.stepping import pseudo_time_with
 
 
 # ---- layout of the unknowns and rows, per level (n rows in sigma, ny columns) -------------
@@ -259,16 +259,8 @@ def solve_column_multigrid(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8,
     column-multigrid preconditioner. Returns (FullSolution, ColumnMultigridReport); raises
     SolverError as ``pseudo_time`` does."""
     t0 = time.perf_counter()
-    made = []
-
-    def factory(p, mass):
-        lin = MultigridLinear(p, mass, **(cycle or {}))
-        made.append(lin)
-        return lin
-
-    sol = pseudo_time(prob, x0, tol=tol, max_iter=max_iter, dtau0=dtau0, callback=callback,
-                      linear=factory, **kw)
-    lin = made[0]
+    sol, lin = pseudo_time_with(MultigridLinear, cycle, prob, x0, tol=tol, max_iter=max_iter,
+                                dtau0=dtau0, callback=callback, **kw)
     rep = ColumnMultigridReport(iterations=sol.iterations, inner_iterations=lin.krylov_iterations,
                            jacobians=lin.jacobians, preconditioners=lin.factorisations,
                            residual_history=[h[2] for h in sol.history],

@@ -30,7 +30,7 @@ import scipy.sparse.linalg as spla
 from fvsolver.solvers.full.grid_transfer import transfers
 from fvsolver.solvers.full.linear import Linear
 from fvsolver.solvers.full.problem import FullProblem
-from fvsolver.solvers.full.stepping import pseudo_time
+from fvsolver.solvers.full.stepping import pseudo_time_with
 
 
 def coarse_problem(prob: FullProblem, coarsening: str = "full") -> FullProblem | None:
@@ -350,14 +350,7 @@ def solve_multigrid(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_it
     rediscretised multigrid preconditioner. Returns (FullSolution, NewtonMultigridLinear);
     raises SolverError as ``pseudo_time`` does."""
     t0 = time.perf_counter()
-    made = []
-
-    def factory(p, mass):
-        lin = NewtonMultigridLinear(p, mass, **(cycle or {}))
-        made.append(lin)
-        return lin
-
-    sol = pseudo_time(prob, x0, tol=tol, max_iter=max_iter, dtau0=dtau0, callback=callback,
-                      linear=factory, **kw)
+    sol, lin = pseudo_time_with(NewtonMultigridLinear, cycle, prob, x0, tol=tol, max_iter=max_iter,
+                                dtau0=dtau0, callback=callback, **kw)
     sol.wall_time_s = time.perf_counter() - t0
-    return sol, made[0]
+    return sol, lin

@@ -36,7 +36,7 @@ from fvsolver.solvers.full.linear import PreconditionedKrylov
 from fvsolver.solvers.full.pressure_multigrid import PoissonMultigrid
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.projection_surface import SurfaceSolve
-from fvsolver.solvers.full.stepping import pseudo_time
+from fvsolver.solvers.full.stepping import pseudo_time_with
 
 
 def velocity_layout(prob: FullProblem):
@@ -212,16 +212,8 @@ def solve_projection(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_i
     the projection sweep as preconditioner. Returns (FullSolution, ProjectionReport); raises
     SolverError as ``pseudo_time`` does."""
     t0 = time.perf_counter()
-    made = []
-
-    def factory(p, mass):
-        lin = ProjectionLinear(p, mass, **(options or {}))
-        made.append(lin)
-        return lin
-
-    sol = pseudo_time(prob, x0, tol=tol, max_iter=max_iter, dtau0=dtau0, callback=callback,
-                      linear=factory, **kw)
-    lin = made[0]
+    sol, lin = pseudo_time_with(ProjectionLinear, options, prob, x0, tol=tol, max_iter=max_iter,
+                                dtau0=dtau0, callback=callback, **kw)
     rep = ProjectionReport(iterations=sol.iterations, inner_iterations=lin.krylov_iterations,
                            jacobians=lin.jacobians, preconditioners=lin.factorisations,
                            residual_history=[h[2] for h in sol.history],

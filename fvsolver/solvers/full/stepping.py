@@ -257,3 +257,18 @@ def worst_residual(prob: FullProblem, x: np.ndarray) -> tuple[str, float]:
     norms = prob.residual_norms(x)
     name = max(norms, key=norms.get)
     return name, norms[name]
+
+
+def pseudo_time_with(linear_cls, options: dict | None, prob, x0: np.ndarray, **kw):
+    """(FullSolution, the back-end): :func:`pseudo_time` with ``linear_cls(prob, mass,
+    **options)`` as its linear solver (the iterative back-ends' ``solve_*`` entry points);
+    ``kw`` as for :func:`pseudo_time`."""
+    made = []
+
+    def factory(p, mass):
+        lin = linear_cls(p, mass, **(options or {}))
+        made.append(lin)
+        return lin
+
+    return pseudo_time(prob, x0, linear=factory, **kw), made[0]
+
