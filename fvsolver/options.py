@@ -13,8 +13,9 @@ from fvsolver.errors import InputError
 AUTO_PARDISO_MIN_SIZE = 6000
 #: the linear solvers of the implicit steps
 LINEAR_SOLVERS = ("auto", "superlu", "pardiso", "multigrid", "projection", "newton-multigrid")
-#: the back-ends that solve the whole domain (no mirror half): the iterative ones
-WHOLE_DOMAIN_LINEAR = ("multigrid", "projection", "newton-multigrid")
+#: the back-ends that solve the whole domain (no mirror half): the column multigrid and the
+#: pressure-correction sweep
+WHOLE_DOMAIN_LINEAR = ("multigrid", "projection")
 
 
 @dataclass(frozen=True)

@@ -129,7 +129,7 @@ def test_multigrid_reaches_the_coupled_solution_and_the_reference_residual(name)
     assert abs(ref["constraint"]) <= 1e-9
 
 
-def test_method_multigrid_in_a_case_solves_the_whole_domain_to_the_lu_solution():
+def test_method_multigrid_in_a_case_solves_the_half_domain_to_the_lu_solution():
     root = ROOT / "parabola-29deg"
     sets = ["grid.ny=16", "grid.nsigma=4", "solver.tolerance=1e-11", "grid.clustering=0"]
     mg = load_case(root, sets + ["solver.method=multigrid"])
@@ -138,8 +138,12 @@ def test_method_multigrid_in_a_case_solves_the_whole_domain_to_the_lu_solution()
     args = (mg.channel, mg.rheology, mg.theta, mg.epsilon, mg.froude)
     a = solve_full(*args, ny=16, nsigma=4, I_char=mg.I_char, settings=mg.solver_settings())
     b = solve_full(*args, ny=16, nsigma=4, I_char=lu.I_char, settings=lu.solver_settings())
-    assert "half_domain" not in a.counts
+    assert a.counts.get("half_domain") and b.counts.get("half_domain")  # symmetric channel
     assert np.max(np.abs(a.x - b.x)) <= 1e-8 * np.max(np.abs(b.x))
+    whole = solve_full(*args, ny=16, nsigma=4, I_char=mg.I_char,
+                       settings=mg.solver_settings().replace(symmetry=False))
+    assert "half_domain" not in whole.counts
+    assert np.max(np.abs(whole.x - b.x)) <= 1e-8 * np.max(np.abs(b.x))
 
 
 def test_method_multigrid_refuses_another_linear_solver():

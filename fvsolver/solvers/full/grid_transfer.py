@@ -105,6 +105,27 @@ def transfers(coarse, fine) -> tuple:
     return _CACHE[key]
 
 
+def half_transfers(coarse, fine) -> tuple:
+    """:func:`transfers` between two HalfProblems (left halves of mirror-symmetric
+    problems): the whole-domain maps between the mirrored states, P_h = S_f P E_c (S: the
+    half unknowns of a whole state, E: the mirror expansion), R_h = (kept rows)_c R M_f (M:
+    the half rows mirrored, ``HalfProblem.row_mirror``), the state restriction S_c Q E_f.
+    Exact on mirror-symmetric states and residuals, since the whole-domain maps preserve the
+    mirror symmetry (the column lattices are symmetric and the fine half has an even number
+    of columns, so no coarse column straddles the centreline)."""
+    if fine.columns % 2:
+        raise ValueError(f"a half problem of {fine.columns} columns cannot be coarsened "
+                         "(an even number is needed)")
+    key = ("half", fine.full.nsigma, fine.full.ny, coarse.full.nsigma, coarse.full.ny,
+           fine.full.clustering, coarse.full.clustering)
+    if key not in _CACHE:
+        p, r, q = transfers(coarse.full, fine.full)
+        _CACHE[key] = ((fine.selection() @ p @ coarse.E).tocsr(),
+                       (r[coarse.rows] @ fine.row_mirror()).tocsr(),
+                       (coarse.selection() @ q @ fine.E).tocsr())
+    return _CACHE[key]
+
+
 def _pairs(nf, nc):
     """Averaging nf fine cells (or faces in one direction) into nc coarse: the mean of the
     two children when nf = 2 nc, the identity when nf = nc."""

@@ -82,6 +82,68 @@ class HalfProblem:
         if self.rows.size != size:
             raise AssertionError("half problem is not square")
         self.channel = full.channel
+        #: the half state's layout (FullProblem's order on the h = ny/2 left columns, with
+        #: y_l only): name -> (start, stop), and the rows' blocks
+        self.columns = h
+        self.offsets, off = {}, 0
+        for name, count in (("u", n * h), ("v", n * (h - 1)), ("w", (n - 1) * h),
+                            ("p", n * h), ("s", h), ("yl", 1)):
+            self.offsets[name] = (off, off + count)
+            off += count
+        self._row_mirror = None
+
+    @property
+    def nsigma(self) -> int:
+        return self.full.nsigma
+
+    def row_slices(self) -> dict:
+        """The half residual's blocks (FullProblem.row_slices on h columns, one edge row)."""
+        n, h = self.full.nsigma, self.columns
+        out, off = {}, 0
+        for k, count in (("x", n * h), ("y", n * (h - 1)), ("z", n * h), ("c", n * h),
+                         ("edges", 1)):
+            out[k] = slice(off, off + count)
+            off += count
+        return out
+
+    def selection(self) -> sp.csr_matrix:
+        """Half unknowns <- full unknowns (the matrix of :meth:`restrict`)."""
+        e = self.E.tocoo()
+        plus = e.data > 0
+        first = np.full(self.size, self.full.size)
+        np.minimum.at(first, e.col[plus], e.row[plus])  # the left copy of each unknown
+        return sp.csr_matrix((np.ones(self.size), (np.arange(self.size), first)),
+                             shape=(self.size, self.full.size))
+
+    def row_mirror(self) -> sp.csr_matrix:
+        """Full residual rows <- half rows at a mirror-symmetric state: x, z and continuity
+        rows even, y-momentum rows odd (zero on the centreline face), the right contact
+        line's row and the continuity row of cell (0, ny - 1) (whose mirror, cell (0, 0),
+        holds the flux/area constraint) left zero. Exact on the rows it maps
+        (tests/test_newton_multigrid.py)."""
+        if self._row_mirror is None:
+            full, n, ny = self.full, self.full.nsigma, self.full.ny
+            rs = full.row_slices()
+            half_of = {int(r): i for i, r in enumerate(self.rows)}
+            rows, cols, vals = [], [], []
+            for block, nj, odd in (("x", ny, False), ("y", ny - 1, True), ("z", ny, False),
+                                   ("c", ny, False)):
+                for k in range(n):
+                    for j in range(nj):
+                        i = rs[block].start + k * nj + j
+                        if i in half_of:
+                            rows.append(i), cols.append(half_of[i]), vals.append(1.0)
+                            continue
+                        jm = nj - 1 - j
+                        if (block == "c" and k == 0 and jm == 0) or (odd and j == jm):
+                            continue
+                        rows.append(i)
+                        cols.append(half_of[rs[block].start + k * nj + jm])
+                        vals.append(-1.0 if odd else 1.0)
+            rows.append(rs["edges"].start), cols.append(half_of[rs["edges"].start])
+            vals.append(1.0)
+            self._row_mirror = sp.csr_matrix((vals, (rows, cols)), shape=(full.size, self.size))
+        return self._row_mirror
 
     def with_full(self, full: FullProblem) -> HalfProblem:
         """This half problem for another FullProblem on the same grid (the mirror maps depend

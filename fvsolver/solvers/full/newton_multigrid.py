@@ -27,15 +27,30 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fvsolver.solvers.full.grid_transfer import transfers
+from fvsolver.solvers.full.grid_transfer import half_transfers, transfers
+from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.linear import Linear
 from fvsolver.solvers.full.problem import FullProblem
 from fvsolver.solvers.full.stepping import pseudo_time_with
 
+_HALVES: dict = {}
 
-def coarse_problem(prob: FullProblem, coarsening: str = "full") -> FullProblem | None:
+
+def coarse_problem(prob, coarsening: str = "full"):
     """The rediscretised coarse problem (half the columns; half the sigma cells too with
-    ``coarsening = "full"`` while nsigma >= 4), or None when ny cannot be halved."""
+    ``coarsening = "full"`` while nsigma >= 4), or None when ny cannot be halved. Of a
+    HalfProblem: the half of the coarse whole-domain problem, while the half has an even
+    number of columns (so that no coarse column straddles the centreline)."""
+    if isinstance(prob, HalfProblem):
+        pc = coarse_problem(prob.full, coarsening) if prob.columns % 2 == 0 else None
+        if pc is None:
+            return None
+        key = (pc.nsigma, pc.ny)  # the mirror maps depend on the grid only
+        if key not in _HALVES:
+            if len(_HALVES) > 16:
+                _HALVES.clear()
+            _HALVES[key] = HalfProblem(pc)
+        return _HALVES[key].with_full(pc)
     ny, n = prob.ny, prob.nsigma
     if ny % 2 or ny // 2 < 4:
         return None
@@ -55,10 +70,19 @@ def columns_of(n: int, ny: int) -> tuple[np.ndarray, np.ndarray]:
     return ucol, rcol
 
 
-def column_groups(A: sp.csr_matrix, n: int, ny: int, colours: int = 4) -> list:
+def layout(prob) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`columns_of` for a FullProblem or a HalfProblem (the same order on its h left
+    columns, without y_r and the right contact line's row)."""
+    if isinstance(prob, HalfProblem):
+        ucol, rcol = columns_of(prob.nsigma, prob.columns)
+        return ucol[:-1], rcol[:-1]
+    return columns_of(prob.nsigma, prob.ny)
+
+
+def column_groups(A: sp.csr_matrix, prob, colours: int = 4) -> list:
     """The smoother's groups (rows, unknowns, LU of the column blocks, A[rows]): the block
     step of :class:`fvsolver.solvers.full.column_multigrid.ColumnMultigrid`."""
-    ucol, rcol = columns_of(n, ny)
+    ucol, rcol = layout(prob)
     coo = A.tocoo()
     same = rcol[coo.row] == ucol[coo.col]
     bd = sp.csr_matrix((coo.data[same], (coo.row[same], coo.col[same])), shape=A.shape)
@@ -75,8 +99,7 @@ def vanka_groups(A: sp.csr_matrix, prob: FullProblem, colours: int = 4) -> list:
     with both of its faces' v and y-momentum rows (5n unknowns, 5n rows: square); patches
     j = c (mod colours) form group c (disjoint for colours >= 2), solved at once; a face
     is updated by both its patches (multiplicative Schwarz)."""
-    n, ny = prob.nsigma, prob.ny
-    ucol, rcol = columns_of(n, ny)
+    ucol, rcol = layout(prob)
     vu = np.zeros(ucol.size, dtype=bool)
     vu[slice(*prob.offsets["v"])] = True
     vr = np.zeros(rcol.size, dtype=bool)
@@ -102,7 +125,7 @@ def without_geometry(jac: sp.csr_matrix, prob: FullProblem) -> sp.csr_matrix:
     (s, yl, yr); the flux/area constraint row keeps its own (docs/projection.md section 6)."""
     coo = jac.tocoo()
     rs = prob.row_slices()["c"]
-    a, b = prob.offsets["s"][0], prob.offsets["yr"][1]
+    a, b = prob.offsets["s"][0], prob.size  # s and the contact lines come last
     drop = ((coo.row > rs.start) & (coo.row < rs.stop) & (coo.col >= a) & (coo.col < b))
     return sp.csr_matrix((coo.data[~drop], (coo.row[~drop], coo.col[~drop])), shape=jac.shape)
 
@@ -150,9 +173,10 @@ class NewtonMultigrid:
         while len(self.grids) < levels:
             g = self.grids[-1]
             pc = coarse_problem(g.prob, coarsening)
-            if pc is None or pc.ny < min_ny:
+            if pc is None or getattr(pc, "full", pc).ny < min_ny:
                 break
-            g.P, g.R, restrict = transfers(pc, g.prob)
+            g.P, g.R, restrict = (half_transfers if isinstance(pc, HalfProblem)
+                                  else transfers)(pc, g.prob)
             xc = restrict @ g.x
             jc = None if coarse == "galerkin" else sp.csr_matrix(pc.jacobian(xc))
             if jc is not None and not geometry:
@@ -175,7 +199,7 @@ class NewtonMultigrid:
                 if self.smoother == "vanka":
                     g.groups = vanka_groups(g.A, g.prob, self.colours)
                 else:
-                    g.groups = column_groups(g.A, g.prob.nsigma, g.prob.ny, self.colours)
+                    g.groups = column_groups(g.A, g.prob, self.colours)
         self._wb = None
         if self._dropped is not None and dtau <= self.woodbury_below:
             cols = np.unique(self._dropped.tocoo().col)
@@ -248,8 +272,8 @@ class NewtonMultigridLinear(Linear):
     def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 60,
                  rtol: float = 1e-4, accept: float = 0.1, refactor: float = 10.0,
                  rebuild_after: int = 30, **cycle):
-        if not isinstance(prob, FullProblem):
-            raise TypeError("Newton-multigrid needs a FullProblem (whole domain)")
+        if not isinstance(prob, (FullProblem, HalfProblem)):
+            raise TypeError("Newton-multigrid needs a FullProblem or a HalfProblem")
         super().__init__(prob, mass, max_krylov=max_krylov, rtol=rtol, accept=accept)
         self.cycle = cycle
         #: > 1: the step matrices are rebuilt (same Jacobians) when dtau has changed by more
@@ -291,16 +315,7 @@ class NewtonMultigridLinear(Linear):
             self._factor(dtau)
         if self.lu is None:
             return None
-        mass, prob, scale = self.mass, self.prob, self.prob.scales(x)
-
-        def matvec(v):
-            # the Jacobian action, a forward difference along v whose step moves no unknown
-            # by more than 1e-7 of its scale (as the coloured Jacobian's steps): a step
-            # 1e-7 (1 + |x|) / |v| moved the contact lines and the thin edge columns so far
-            # at 256x64 that GMRES converged on a wrong operator (assembled residual 39)
-            h = 1e-7 / max(float(np.max(np.abs(v) / scale)), 1e-300)
-            return mass * v / dtau - (prob.residual(x + h * v) - r) / h
-
+        matvec = step_action(self.prob, self.mass, x, dtau)
         dx, res, its = right_gmres(matvec, self.lu, r, self.rtol, self.max_krylov)
         self.krylov_iterations += its
         self.stale = its > self.rebuild_after
@@ -308,6 +323,31 @@ class NewtonMultigridLinear(Linear):
             return None
         self.solves += 1
         return dx
+
+
+def step_action(prob, mass: np.ndarray, x: np.ndarray, dtau: float, central: bool = True):
+    """v -> (M/dtau - dR/dx) v at x: the Jacobian action by a difference of residuals along v
+    whose step moves no unknown by more than ``1e-6`` (central) or ``1e-7`` (forward) of its
+    scale (``prob.scales``, as the coloured Jacobian's steps). Scaled: a step
+    1e-7 (1 + |x|) / |v| moved the contact lines and the thin edge columns so far at 256x64
+    that GMRES converged on a wrong operator (assembled residual 39). Central (the default,
+    two residuals per product): the forward difference is wrong by ~5e-5 relative in the edge
+    columns, where the regularised stress is strongly nonlinear, and GMRES's steps then missed
+    their 1e-4 by 2e-3 to 6e-3, which cost extra pseudo-time steps (10 against 5 at 512x128;
+    docs/projection.md section 6)."""
+    scale = prob.scales(x)
+    r0 = None if central else prob.residual(x)
+
+    def matvec(v):
+        big = max(float(np.max(np.abs(v) / scale)), 1e-300)
+        if central:
+            h = 1e-6 / big
+            return mass * v / dtau - (prob.residual(x + h * v) - prob.residual(x - h * v)) / (
+                2 * h)
+        h = 1e-7 / big
+        return mass * v / dtau - (prob.residual(x + h * v) - r0) / h
+
+    return matvec
 
 
 def right_gmres(matvec, precondition, b, rtol: float, maxit: int):
