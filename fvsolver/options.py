@@ -1,6 +1,7 @@
 """Plain option objects shared by the case reader and the solvers, below both (so that
 :mod:`fvsolver.io.case` builds the solver's settings without importing a solver): the full
-solver's :class:`SolverSettings` and the size from which ``linear = "auto"`` takes PARDISO."""
+solver's :class:`SolverSettings` and the sizes from which ``linear = "auto"`` takes PARDISO and
+the Newton-multigrid."""
 
 from __future__ import annotations
 
@@ -11,6 +12,10 @@ from fvsolver.errors import InputError
 
 #: ``linear = "auto"`` takes SuperLU below this many rows (docs/linear-backends.md)
 AUTO_PARDISO_MIN_SIZE = 6000
+#: ... and the Newton-multigrid (``method = "multigrid"``) from this many unknowns of the
+#: problem it solves (the half domain where symmetric; the work-precision diagram of
+#: docs/performance.md)
+AUTO_MULTIGRID_MIN_SIZE = 200_000
 #: the linear solvers of the implicit steps
 LINEAR_SOLVERS = ("auto", "superlu", "pardiso", "multigrid", "projection", "newton-multigrid")
 #: the back-ends that solve the whole domain (no mirror half): the column multigrid and the

@@ -54,6 +54,7 @@ LABELS = {"coupled": "coupled, SuperLU", "coupled-pardiso": "coupled, PARDISO",
           "newton-lu": "Newton-LU (yardstick)", "projection": "Newton-Krylov, column multigrid",
           "pressure-correction": "Newton-Krylov, pressure-correction sweep",
           "newton-multigrid": "Newton-Krylov, rediscretised multigrid"}
+COLOURS = {v: f"C{i}" for i, v in enumerate(VARIANTS)}
 GRIDS = ["16x4", "32x8", "64x16", "128x32", "256x64"]
 FIELDS = ["scene", "variant", "grid", "N", "status", "wall_s", "wall_min_s", "steps",
           "peak_mb", "width", "depth", "r_fit", "residual", "error"]
@@ -140,22 +141,69 @@ def _num(v):
         return math.nan
 
 
+#: which variant's row stands for a grid in the error reference (every method reaches the
+#: same discrete solution; the default first)
+REFERENCE_ORDER = ("coupled-pardiso", "coupled", "newton-multigrid", "projection",
+                   "pressure-correction", "newton-lu")
+
+
 def errors(rows: list[dict]) -> dict:
-    """Per scene: the reference values (finest grid of 'coupled') and the Richardson
-    extrapolation of the two finest, for each quantity of interest."""
+    """Per scene: the reference values (the finest grid any variant solved, the default
+    variant's row where it has one) and the Richardson extrapolation of the two finest, for
+    each quantity of interest."""
     out = {}
     for scene in SCENES:
-        base = sorted((r for r in rows if r["scene"] == scene and r["variant"] == "coupled"
-                       and r["status"] == "ok"), key=lambda r: _num(r["N"]))
-        if len(base) < 2:
+        ok = [r for r in rows if r["scene"] == scene and r["status"] == "ok"]
+        by_n = {}
+        for r in sorted(ok, key=lambda r: REFERENCE_ORDER.index(r["variant"])
+                        if r["variant"] in REFERENCE_ORDER else len(REFERENCE_ORDER)):
+            by_n.setdefault(int(_num(r["N"])), r)
+        if len(by_n) < 2:
             continue
-        fine, coarse = base[-1], base[-2]
-        ref = {}
+        ns = sorted(by_n)
+        fine, coarse = by_n[ns[-1]], by_n[ns[-2]]
+        ref = {"grid": fine["grid"]}
         for q in ("width", "depth", "r_fit"):
             f, c = _num(fine[q]), _num(coarse[q])
             ref[q] = {"finest": f, "richardson": f + (f - c) / 3.0}
         out[scene] = ref
     return out
+
+
+def cost_figure(rows: list[dict], path: Path, machine: str) -> None:
+    """Time per unknown and peak memory against the unknowns, per scene and variant."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = [s for s in SCENES if any(r["scene"] == s for r in rows)]
+    fig, axes = plt.subplots(2, max(len(scenes), 1), figsize=(4.2 * max(len(scenes), 1), 6.6),
+                             squeeze=False, sharex=True)
+    for i, scene in enumerate(scenes):
+        for variant in VARIANTS:
+            pts = sorted((r for r in rows if r["scene"] == scene and r["variant"] == variant
+                          and r["status"] == "ok"), key=lambda r: _num(r["N"]))
+            if not pts:
+                continue
+            n = [_num(r["N"]) for r in pts]
+            style = dict(color=COLOURS[variant], label=LABELS.get(variant, variant))
+            axes[0][i].loglog(n, [1e6 * _num(r["wall_s"]) / _num(r["N"]) for r in pts], "o-",
+                              **style)
+            axes[1][i].loglog(n, [_num(r["peak_mb"]) for r in pts], "o-", **style)
+        axes[0][i].set_title(scene)
+        axes[0][i].set_ylabel("solver wall time per unknown [us]")
+        axes[1][i].set_ylabel("peak memory of the process [MB]\n(~190 MB: interpreter and "
+                              "libraries)", fontsize=8)
+        axes[1][i].set_xlabel("unknowns N (whole domain)")
+        for ax in (axes[0][i], axes[1][i]):
+            ax.grid(True, which="both", alpha=0.3)
+        axes[0][i].legend(fontsize=7)
+    fig.suptitle(f"cost against N (a flat line in the upper row: cost linear in N); "
+                 f"{machine}, a shared machine", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def report(rows: list[dict], machine: str) -> str:
@@ -186,10 +234,11 @@ def report(rows: list[dict], machine: str) -> str:
                     xs.append(_num(r["wall_s"]))
                     ys.append(e_r)
             if xs:
-                ax.loglog(xs, ys, "o-", label=LABELS.get(variant, variant))
-        ax.set_title(scene)
+                ax.loglog(xs, ys, "o-", color=COLOURS[variant], label=LABELS.get(variant, variant))
+        ax.set_title(f"{scene}\n(extrapolated from {ref[scene]['grid']} and the next coarser)",
+                     fontsize=8)
         ax.set_xlabel("solver wall time [s]")
-        ax.set_ylabel("|width - Richardson extrapolation|")
+        ax.set_ylabel("|width - Richardson extrapolation|", fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     import textwrap
@@ -202,6 +251,7 @@ def report(rows: list[dict], machine: str) -> str:
     fig.tight_layout()
     fig.savefig(PNG, dpi=120)
     plt.close(fig)
+    cost_figure(rows, PNG.with_name(PNG.stem + "-cost.png"), machine)
     return "\n".join(lines)
 
 
@@ -239,6 +289,8 @@ def main() -> int:
                     save(rows)
                     if row["status"] == "unavailable":
                         break  # the other grids of this variant are unavailable too
+                    if row["status"] != "ok":  # timed out or failed: a finer grid would too
+                        break
     print(report(rows, machine))
     return 0
 

@@ -48,7 +48,8 @@ class Run:
     command: str  # run | compare | infer
     case: str
     sets: tuple = ()
-    path: str = ""  # half | whole | reduced | column | multigrid ("" for infer)
+    path: str = ""  # half | whole | reduced | column | multigrid | newton-multigrid |
+    # projection ("" for infer)
     kinds: tuple = ("full", "asymptotic")
 
 
@@ -81,6 +82,12 @@ RUNS = (
     # linear = "multigrid": multigrid-preconditioned Krylov steps on the whole domain
     Run("parabola-29deg-multigrid-16x4", "run", "parabola-29deg",
         (*_grid(16, 4), "solver.linear='multigrid'"), "multigrid", ("multigrid",)),
+    # method = "multigrid": Newton-Krylov with the rediscretised multigrid cycle, half domain
+    Run("parabola-29deg-method-multigrid-16x4", "run", "parabola-29deg",
+        (*_grid(16, 4), "solver.method='multigrid'"), "newton-multigrid", ("multigrid",)),
+    # method = "projection": the pressure-correction sweep as preconditioner, whole domain
+    Run("parabola-29deg-method-projection-16x4", "run", "parabola-29deg",
+        (*_grid(16, 4), "solver.method='projection'"), "projection", ("multigrid",)),
     # method = "transient": physical time (BDF2) from the asymptotic state to the steady state
     # at Fr = 2 (area control), the final state as solution.nc
     Run("parabola-29deg-transient-Fr2-16x4", "run", "parabola-29deg",
@@ -179,15 +186,18 @@ def tolerances(kind: str) -> dict:
 @contextlib.contextmanager
 def solver_paths():
     """Records which path each full solve takes: ``half`` (HalfProblem built), ``reduced``
-    (ReducedProblem built), ``multigrid`` (multigrid linear solver), ``column`` (flat bed);
-    ``whole`` when none of them."""
+    (ReducedProblem built), ``multigrid`` (column multigrid linear solver),
+    ``newton-multigrid`` (method = "multigrid"), ``projection`` (method = "projection"),
+    ``column`` (flat bed); ``whole`` when none of them."""
     import fvsolver.front.run as front_run
     import fvsolver.solvers.full.column_multigrid as proj
     import fvsolver.solvers.full.continuation as cont
+    import fvsolver.solvers.full.newton_multigrid as nmg
+    import fvsolver.solvers.full.projection as pc
 
     seen: set[str] = set()
     saved = [(cont, "HalfProblem"), (cont, "ReducedProblem"), (proj, "MultigridLinear"),
-             (front_run, "run_flat")]
+             (front_run, "run_flat"), (nmg, "NewtonMultigridLinear"), (pc, "ProjectionLinear")]
     originals = [getattr(m, n) for m, n in saved]
 
     def spy(func, label):
@@ -196,8 +206,8 @@ def solver_paths():
             return func(*a, **k)
         return wrapper
 
-    for (m, n), f, label in zip(saved, originals, ("half", "reduced", "multigrid", "column"),
-                                strict=True):
+    labels = ("half", "reduced", "multigrid", "column", "newton-multigrid", "projection")
+    for (m, n), f, label in zip(saved, originals, labels, strict=True):
         setattr(m, n, spy(f, label))
     try:
         yield seen
@@ -207,7 +217,7 @@ def solver_paths():
 
 
 def path_taken(seen: set[str]) -> str:
-    for label in ("column", "multigrid", "reduced", "half"):
+    for label in ("column", "multigrid", "newton-multigrid", "projection", "reduced", "half"):
         if label in seen:
             return label
     return "whole"

@@ -244,6 +244,20 @@ def test_the_memory_estimate_knows_the_half_domain_and_pardiso():
     assert 11.7e9 < f(1024, 256, True, True) < 2 * 11.7e9
 
 
+def test_the_memory_estimate_knows_the_multigrid():
+    f = resources.full_memory_bytes_for
+    # measured peaks (docs/performance.md): 1.65 and 6.05 GB (reference, half domain,
+    # 512x128 and 1024x256), 1.77 GB (asymmetric, whole, 512x128): under the estimate by
+    # less than 25 %
+    for grid, peak in (((512, 128), 1.65e9), ((1024, 256), 6.05e9), ((512, 128), 1.77e9)):
+        assert peak < f(*grid, True, True, multigrid=True) < 1.25 * peak
+    # and linear in N: 4x the unknowns, 4x the bytes above the imports
+    a = f(512, 128, True, False, multigrid=True) - resources.BASE_BYTES
+    b = f(1024, 256, True, False, multigrid=True) - resources.BASE_BYTES
+    assert b / a == pytest.approx(resources.full_unknowns(1024, 256)
+                                  / resources.full_unknowns(512, 128))
+
+
 def test_the_memory_estimate_grows_like_the_lu_fill():
     small, big = resources.full_memory_bytes(64, 16), resources.full_memory_bytes(128, 32)
     assert 5.0 < (big - resources.BASE_BYTES) / (small - resources.BASE_BYTES) < 7.0

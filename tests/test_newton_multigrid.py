@@ -168,7 +168,7 @@ def test_gmres_with_the_cycle_converges_at_small_dtau():
     made the column-block smoother diverge (sweep radius 1.5e3 at 16x4) and GMRES stall at a
     residual 0.95 after 150 iterations; the cycle built without those terms (GMRES still on
     the whole step matrix) converges in 35. The default; geometry=True is the old cycle."""
-    from fvsolver.solvers.full.newton_multigrid import right_gmres
+    from fvsolver.solvers.full.gmres import right_gmres
 
     prob, x0 = scene_problem("reference", 16, 4)
     jac = prob.jacobian(x0)
@@ -193,7 +193,7 @@ def test_woodbury_correction_for_the_dropped_geometry_terms_keeps_gmres_flat():
     reduced matrix leaves GMRES about ny + 2 extra iterations at small dtau (measured 35, 53,
     86, 150 at 16x4 ... 128x32, dtau = 1e-4); corrected exactly by Sherman-Morrison-Woodbury
     (ny + 2 cycles per factorisation) 23, 24, 27."""
-    from fvsolver.solvers.full.newton_multigrid import right_gmres
+    from fvsolver.solvers.full.gmres import right_gmres
 
     prob, x0 = scene_problem("reference", 32, 8)
     jac = prob.jacobian(x0)

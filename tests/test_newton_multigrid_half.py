@@ -11,14 +11,10 @@ import pytest
 from fvsolver.asymptotic.solution import solve_asymptotic
 from fvsolver.io.case import load_case
 from fvsolver.solvers.full import initial_state, pseudo_time
+from fvsolver.solvers.full.gmres import step_action
 from fvsolver.solvers.full.grid_transfer import half_transfers, transfers
 from fvsolver.solvers.full.half import HalfProblem
-from fvsolver.solvers.full.newton_multigrid import (
-    coarse_problem,
-    layout,
-    solve_multigrid,
-    step_action,
-)
+from fvsolver.solvers.full.newton_multigrid import coarse_problem, layout, solve_multigrid
 from fvsolver.verification.reference import reference_residual
 
 from .scenes import SCENES, scene_problem
@@ -128,3 +124,18 @@ def test_central_action_is_the_derivative_where_the_forward_one_is_not():
     err = {c: np.linalg.norm(step_action(prob, mass, x, 1.0, central=c)(v) - exact)
            / np.linalg.norm(truth) for c in (True, False)}
     assert err[True] < 1e-8 and err[False] > 100 * err[True], err
+
+
+def test_auto_takes_the_multigrid_on_large_problems_that_coarsen(monkeypatch):
+    from fvsolver.solvers.full import driver
+    from fvsolver.solvers.full.linear import Linear
+    from fvsolver.solvers.full.newton_multigrid import NewtonMultigridLinear
+
+    prob, _ = scene_problem("reference", 32, 8)
+    hp = HalfProblem(prob)
+    assert type(driver.auto_linear(hp, hp.mass())) is Linear  # below the size
+    monkeypatch.setattr(driver, "AUTO_MULTIGRID_MIN_SIZE", 100)
+    assert isinstance(driver.auto_linear(hp, hp.mass()), NewtonMultigridLinear)
+    assert isinstance(driver.auto_linear(prob, prob.mass()), NewtonMultigridLinear)
+    odd, _ = scene_problem("reference", 12, 4)  # a half of 6 columns: coarsens once only
+    assert type(driver.auto_linear(HalfProblem(odd), HalfProblem(odd).mass())) is Linear

@@ -98,10 +98,10 @@ def available_memory_bytes() -> float | None:
 
 
 def memory_problem(ny: int, nsigma: int, full: bool, half: bool = False,
-                   pardiso: bool = False) -> str | None:
-    """Why the grid cannot run on this machine (a message), or None; ``half`` and
-    ``pardiso`` as in :func:`full_memory_bytes_for`."""
-    need = (full_memory_bytes_for(ny, nsigma, half, pardiso) if full
+                   pardiso: bool = False, multigrid: bool = False) -> str | None:
+    """Why the grid cannot run on this machine (a message), or None; ``half``, ``pardiso``
+    and ``multigrid`` as in :func:`full_memory_bytes_for`."""
+    need = (full_memory_bytes_for(ny, nsigma, half, pardiso, multigrid) if full
             else asymptotic_memory_bytes(ny, nsigma))
     if full:
         need = max(need, asymptotic_memory_bytes(ny, nsigma))
@@ -122,11 +122,19 @@ def _gb(b: float) -> str:
 #: PARDISO's bytes per factorised unknown at 65474 unknowns, and the slow growth beyond
 PARDISO_BYTES_PER_UNKNOWN = 1.69e9 / 65474
 PARDISO_GROWTH = 0.1
+#: the Newton-multigrid's bytes per unknown of the whole domain (its half-domain residuals
+#: and Jacobians are whole-domain ones): 1.65, 6.05 GB whole process at 512x128, 1024x256
+#: (reference, half domain), 1.77 GB at 512x128 (asymmetric, whole; docs/performance.md)
+MULTIGRID_BYTES_PER_UNKNOWN = 5.8e3
 
 
-def full_memory_bytes_for(ny: int, nsigma: int, half: bool, pardiso: bool) -> float:
+def full_memory_bytes_for(ny: int, nsigma: int, half: bool, pardiso: bool,
+                          multigrid: bool = False) -> float:
     """The estimate for the domain and the back-end the solver will use: ``half`` (a
-    symmetric channel, even ny), ``pardiso`` (the factorisation by PARDISO)."""
+    symmetric channel, even ny), ``pardiso`` (the factorisation by PARDISO), ``multigrid``
+    (the Newton-multigrid, O(N))."""
+    if multigrid:
+        return BASE_BYTES + MULTIGRID_BYTES_PER_UNKNOWN * full_unknowns(ny, nsigma)
     n = full_unknowns(ny, nsigma) / (2.0 if half else 1.0)
     if pardiso:
         return BASE_BYTES + PARDISO_BYTES_PER_UNKNOWN * n * (n / 65474.0) ** PARDISO_GROWTH
@@ -141,19 +149,21 @@ def refuse_oversized(ny: int, nsigma: int, *, full: bool, transient: bool, linea
     time solver (the whole domain, a direct solver), ``linear`` the linear solver the method
     uses (the [solver] linear key, or the method's own: "projection", "newton-multigrid")."""
     # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
-    from fvsolver.options import WHOLE_DOMAIN_LINEAR
+    from fvsolver.options import AUTO_MULTIGRID_MIN_SIZE, WHOLE_DOMAIN_LINEAR
 
     half = ny % 2 == 0 and linear not in WHOLE_DOMAIN_LINEAR and symmetric and not transient
     pardiso = False
-    if full and linear in ("auto", "pardiso"):
+    rows = full_unknowns(ny, nsigma) / (2 if half else 1)
+    multigrid = full and not transient and (linear == "newton-multigrid" or (
+        linear == "auto" and rows >= AUTO_MULTIGRID_MIN_SIZE))
+    if full and linear in ("auto", "pardiso") and not multigrid:
         import importlib.util
 
         from fvsolver.options import AUTO_PARDISO_MIN_SIZE
 
-        rows = full_unknowns(ny, nsigma) / (2 if half else 1)
         # installed (whether MKL loads is known only to the solver): the larger estimate
         pardiso = rows >= AUTO_PARDISO_MIN_SIZE and importlib.util.find_spec(
             "pypardiso") is not None
-    why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso)
+    why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso, multigrid=multigrid)
     if why:
         raise InputError(why, key="grid.ny")

@@ -13,7 +13,7 @@ from fvsolver.errors import InputError, SolverError
 from fvsolver.model.channel import Channel
 from fvsolver.model.rheology import Rheology
 from fvsolver.model.wellposed import static_zones_expected, threshold_margin
-from fvsolver.options import WHOLE_DOMAIN_LINEAR
+from fvsolver.options import AUTO_MULTIGRID_MIN_SIZE, WHOLE_DOMAIN_LINEAR
 from fvsolver.solvers import direct
 from fvsolver.solvers.full.continuation import Stage, solve_continued, solve_level
 from fvsolver.solvers.full.linear import Linear
@@ -43,11 +43,26 @@ def linear_solver(name: str):
         from fvsolver.solvers.full.newton_multigrid import NewtonMultigridLinear
 
         return NewtonMultigridLinear
+    if name == "auto":
+        return auto_linear
     try:
-        backend = name if name == "auto" else direct.resolve(name)  # auto: by matrix size
+        backend = direct.resolve(name)
     except ValueError as exc:
         raise InputError(str(exc), key="solver.linear") from None
     return functools.partial(Linear, backend=backend)
+
+
+def auto_linear(prob, mass):
+    """``linear = "auto"``: the sparse LU (its back-end by the matrix size,
+    :func:`fvsolver.solvers.direct.resolve`) below AUTO_MULTIGRID_MIN_SIZE unknowns, the
+    Newton-multigrid from there, for a FullProblem or HalfProblem whose grid coarsens at
+    least twice (docs/performance.md: equal to PARDISO at 512x128 on the half domain,
+    1.4x faster with 0.7x its memory at 1024x256)."""
+    from fvsolver.solvers.full import newton_multigrid as nm
+
+    if prob.size >= AUTO_MULTIGRID_MIN_SIZE and nm.coarsens(prob, 2):
+        return nm.NewtonMultigridLinear(prob, mass)
+    return Linear(prob, mass, backend="auto")
 
 
 def regularisation_ladder(delta: float) -> list[float]:
