@@ -1,7 +1,6 @@
 """Plain option objects shared by the case reader and the solvers, below both (so that
 :mod:`fvsolver.io.case` builds the solver's settings without importing a solver): the full
-solver's :class:`SolverSettings` and the sizes from which ``linear = "auto"`` takes PARDISO and
-the Newton-multigrid."""
+solver's :class:`SolverSettings` and the size from which ``linear = "auto"`` takes PARDISO."""
 
 from __future__ import annotations
 
@@ -12,10 +11,6 @@ from fvsolver.errors import InputError
 
 #: ``linear = "auto"`` takes SuperLU below this many rows (docs/linear-backends.md)
 AUTO_PARDISO_MIN_SIZE = 6000
-#: ... and the Newton-multigrid (``method = "multigrid"``) from this many unknowns of the
-#: problem it solves (the half domain where symmetric; the work-precision diagram of
-#: docs/performance.md)
-AUTO_MULTIGRID_MIN_SIZE = 200_000
 #: the linear solvers of the implicit steps
 LINEAR_SOLVERS = ("auto", "superlu", "pardiso", "multigrid", "projection", "newton-multigrid")
 #: the back-ends that solve the whole domain (no mirror half): the column multigrid and the
@@ -38,14 +33,16 @@ class SolverSettings:
     direct solve fails; ``arclength``: a natural continuation that stalls on the final grid
     goes on by pseudo-arclength continuation (round turning points, or a statement of where the
     branch folds); ``linear``: how each implicit step is solved: a sparse LU by a back-end of
-    :mod:`fvsolver.solvers.direct` ("auto": PARDISO where the optional pypardiso is installed,
-    else SuperLU; "superlu"; "pardiso"), or "multigrid" (GMRES preconditioned by a column-block
+    :mod:`fvsolver.solvers.direct` ("auto": SuperLU below AUTO_PARDISO_MIN_SIZE unknowns,
+    PARDISO where the optional pypardiso is installed, else SuperLU, and the Newton-multigrid
+    where the LU's estimated memory does not fit; "superlu"; "pardiso"), or "multigrid" (GMRES
+    preconditioned by a column-block
     multigrid, :mod:`fvsolver.solvers.full.column_multigrid`; the whole domain),
     "projection" (``[solver] method = "projection"``: GMRES preconditioned by the
     pressure-correction sweep, :mod:`fvsolver.solvers.full.projection`; the whole domain), or
     "newton-multigrid" (``[solver] method = "multigrid"``: GMRES preconditioned by a cycle over
-    rediscretised coarse grids, :mod:`fvsolver.solvers.full.newton_multigrid`; the whole
-    domain); ``clustering``:
+    rediscretised coarse grids, :mod:`fvsolver.solvers.full.newton_multigrid`; the half domain
+    where symmetric); ``clustering``:
     the strength of the columns' clustering toward the contact lines on every grid of the
     sequence (:mod:`fvsolver.model.columns`; 0 uniform).
     """

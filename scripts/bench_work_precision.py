@@ -255,6 +255,30 @@ def report(rows: list[dict], machine: str) -> str:
     return "\n".join(lines)
 
 
+def matrix(rows: list[dict]) -> str:
+    """The compact table: per scene and variant, wall time / peak memory / time per unknown
+    on every grid (status where not ok)."""
+    grids = sorted({r["grid"] for r in rows}, key=lambda g: int(g.split("x")[0]))
+    out = ["| scene | method | " + " | ".join(grids) + " |", "|---|---|" + "---|" * len(grids)]
+    for scene in SCENES:
+        for variant in VARIANTS:
+            cells = []
+            for g in grids:
+                key = (scene, variant, g)
+                r = [x for x in rows if (x["scene"], x["variant"], x["grid"]) == key]
+                if not r:
+                    cells.append("")
+                elif r[0]["status"] != "ok":
+                    cells.append(r[0]["status"])
+                else:
+                    w, n = _num(r[0]["wall_s"]), _num(r[0]["N"])
+                    cells.append(f"{w:.3g} s, {_num(r[0]['peak_mb']):.0f} MB, {1e6 * w / n:.0f} us")
+            if any(cells):
+                out.append(f"| {scene} | {LABELS.get(variant, variant)} | " + " | ".join(cells)
+                           + " |")
+    return "\n".join(out)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", default=",".join(SCENES))
@@ -292,6 +316,8 @@ def main() -> int:
                     if row["status"] != "ok":  # timed out or failed: a finer grid would too
                         break
     print(report(rows, machine))
+    print()
+    print(matrix(rows))
     return 0
 
 

@@ -117,16 +117,20 @@ def test_multigrid_reaches_the_coupled_solution_and_the_reference_residual(name)
     assert sol.residual <= 1e-11 and lin.krylov_iterations > 0
     assert len(lin.mg.grids) >= 3  # a multigrid cycle, not a two-grid or an LU
     assert np.max(np.abs(sol.x - coupled.x)) <= 1e-8 * np.max(np.abs(coupled.x))
-    # the NumPy transcription of the discrete equations holds at the state
-    f = prob.unpack(sol.x)
+    assert_reference_residual_holds(prob, sol.x, name)
+
+
+def assert_reference_residual_holds(prob, x, name, tol=1e-9):
+    """The NumPy transcription of the discrete equations holds at the whole state x."""
+    f = prob.unpack(x)
     case = load_case(ROOT / SCENES[name][0])
     ref = reference_residual(f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"],
                              channel=case.channel, rheology=case.rheology, theta=case.theta,
                              eps=case.epsilon, froude=prob.froude, i_char=case.I_char,
                              delta=prob.delta)
     for key in ("x", "y", "z", "c", "edges"):
-        assert np.max(np.abs(ref[key])) <= 1e-9, key
-    assert abs(ref["constraint"]) <= 1e-9
+        assert np.max(np.abs(ref[key])) <= tol, key
+    assert abs(ref["constraint"]) <= tol
 
 
 def test_method_multigrid_in_a_case_solves_the_half_domain_to_the_lu_solution():

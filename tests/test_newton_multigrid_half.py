@@ -15,10 +15,9 @@ from fvsolver.solvers.full.gmres import step_action
 from fvsolver.solvers.full.grid_transfer import half_transfers, transfers
 from fvsolver.solvers.full.half import HalfProblem
 from fvsolver.solvers.full.newton_multigrid import coarse_problem, layout, solve_multigrid
-from fvsolver.verification.reference import reference_residual
 
-from .scenes import SCENES, scene_problem
-from .test_newton_multigrid import ROOT
+from .scenes import scene_problem
+from .test_newton_multigrid import ROOT, assert_reference_residual_holds
 
 
 @pytest.fixture(scope="module")
@@ -89,14 +88,7 @@ def test_half_domain_multigrid_reaches_the_whole_domain_solution(name):
                                           for g in lin.mg.grids)
     x = hp.expand(sol.x)
     assert np.max(np.abs(x - whole.x)) <= 1e-8 * np.max(np.abs(whole.x))
-    f = prob.unpack(x)
-    case = load_case(ROOT / SCENES[name][0])
-    ref = reference_residual(f["u"], f["v"], f["w"], f["p"], f["s"], f["yl"], f["yr"],
-                             channel=case.channel, rheology=case.rheology, theta=case.theta,
-                             eps=case.epsilon, froude=prob.froude, i_char=case.I_char,
-                             delta=prob.delta)
-    for key in ("x", "y", "z", "c", "edges"):
-        assert np.max(np.abs(ref[key])) <= 1e-9, key
+    assert_reference_residual_holds(prob, x, name)
 
 
 def test_central_action_is_the_derivative_where_the_forward_one_is_not():
@@ -126,16 +118,37 @@ def test_central_action_is_the_derivative_where_the_forward_one_is_not():
     assert err[True] < 1e-8 and err[False] > 100 * err[True], err
 
 
-def test_auto_takes_the_multigrid_on_large_problems_that_coarsen(monkeypatch):
+def test_auto_takes_the_multigrid_where_the_lu_does_not_fit(monkeypatch):
+    from fvsolver.io import resources
     from fvsolver.solvers.full import driver
     from fvsolver.solvers.full.linear import Linear
     from fvsolver.solvers.full.newton_multigrid import NewtonMultigridLinear
 
     prob, _ = scene_problem("reference", 32, 8)
     hp = HalfProblem(prob)
-    assert type(driver.auto_linear(hp, hp.mass())) is Linear  # below the size
-    monkeypatch.setattr(driver, "AUTO_MULTIGRID_MIN_SIZE", 100)
+    odd = HalfProblem(scene_problem("reference", 12, 4)[0])  # 6 columns: coarsens once only
+    monkeypatch.setattr(resources, "available_memory_bytes", lambda: 64e9)
+    assert type(driver.auto_linear(hp, hp.mass())) is Linear  # the LU fits
+    monkeypatch.setattr(resources, "available_memory_bytes", lambda: 1e6)
     assert isinstance(driver.auto_linear(hp, hp.mass()), NewtonMultigridLinear)
     assert isinstance(driver.auto_linear(prob, prob.mass()), NewtonMultigridLinear)
-    odd, _ = scene_problem("reference", 12, 4)  # a half of 6 columns: coarsens once only
-    assert type(driver.auto_linear(HalfProblem(odd), HalfProblem(odd).mass())) is Linear
+    assert type(driver.auto_linear(odd, odd.mass())) is Linear
+    assert not resources.multigrid_coarsens(12, True) and resources.multigrid_coarsens(32, True)
+    assert resources.multigrid_coarsens(16, False) and not resources.multigrid_coarsens(12, True)
+
+
+def test_check_accepts_a_grid_only_the_multigrid_fits(monkeypatch):
+    from fvsolver.errors import InputError
+    from fvsolver.io import resources
+
+    lu = resources.full_memory_bytes_for(1024, 256, False, True)
+    mg = resources.full_memory_bytes_for(1024, 256, False, False, multigrid=True)
+    assert mg < lu
+    monkeypatch.setattr(resources, "available_memory_bytes", lambda: (lu + mg) / 2)
+    kw = dict(full=True, transient=False, symmetric=False)
+    resources.refuse_oversized(1024, 256, linear="auto", **kw)  # auto: the multigrid
+    with pytest.raises(InputError, match="would need about"):
+        resources.refuse_oversized(1024, 256, linear="pardiso", **kw)
+    with pytest.raises(InputError):  # the transient solves with an LU
+        resources.refuse_oversized(1024, 256, linear="auto", full=True, transient=True,
+                                   symmetric=False)

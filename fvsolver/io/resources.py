@@ -112,7 +112,7 @@ def memory_problem(ny: int, nsigma: int, full: bool, half: bool = False,
     return (f"grid.ny = {ny}, grid.nsigma = {nsigma}: {what} would need about "
             f"{_gb(need)} of memory (estimate), more than the {_gb(have)} available on this "
             "machine; allowed: a coarser grid (each halving of ny and nsigma divides the "
-            "full solver's memory by about 4 with PARDISO, 6.5 with SuperLU)")
+            "full solver's memory by about 4 with PARDISO or the multigrid, 6.5 with SuperLU)")
 
 
 def _gb(b: float) -> str:
@@ -149,14 +149,12 @@ def refuse_oversized(ny: int, nsigma: int, *, full: bool, transient: bool, linea
     time solver (the whole domain, a direct solver), ``linear`` the linear solver the method
     uses (the [solver] linear key, or the method's own: "projection", "newton-multigrid")."""
     # the half domain where the solver takes it (a symmetric channel, even ny, a direct solver)
-    from fvsolver.options import AUTO_MULTIGRID_MIN_SIZE, WHOLE_DOMAIN_LINEAR
+    from fvsolver.options import WHOLE_DOMAIN_LINEAR
 
     half = ny % 2 == 0 and linear not in WHOLE_DOMAIN_LINEAR and symmetric and not transient
     pardiso = False
     rows = full_unknowns(ny, nsigma) / (2 if half else 1)
-    multigrid = full and not transient and (linear == "newton-multigrid" or (
-        linear == "auto" and rows >= AUTO_MULTIGRID_MIN_SIZE))
-    if full and linear in ("auto", "pardiso") and not multigrid:
+    if full and linear in ("auto", "pardiso"):
         import importlib.util
 
         from fvsolver.options import AUTO_PARDISO_MIN_SIZE
@@ -164,6 +162,31 @@ def refuse_oversized(ny: int, nsigma: int, *, full: bool, transient: bool, linea
         # installed (whether MKL loads is known only to the solver): the larger estimate
         pardiso = rows >= AUTO_PARDISO_MIN_SIZE and importlib.util.find_spec(
             "pypardiso") is not None
-    why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso, multigrid=multigrid)
+    why = memory_problem(ny, nsigma, full, half=half, pardiso=pardiso,
+                         multigrid=full and linear == "newton-multigrid")
+    if why and full and linear == "auto" and not transient and multigrid_coarsens(ny, half):
+        # auto takes the Newton-multigrid where the LU does not fit (fvsolver.solvers.full
+        # .driver.auto_linear): refused only when that does not fit either
+        why = memory_problem(ny, nsigma, full, half=half, multigrid=True)
     if why:
         raise InputError(why, key="grid.ny")
+
+
+def multigrid_coarsens(ny: int, half: bool) -> bool:
+    """Whether the Newton-multigrid's grid of ny columns (its left half where ``half``)
+    coarsens at least twice (fvsolver.solvers.full.newton_multigrid.coarsens)."""
+    cols = ny // 2 if half else ny
+    return ny % 4 == 0 and ny // 4 >= 4 and cols % 4 == 0
+
+
+def lu_fits(ny: int, nsigma: int, half: bool) -> bool:
+    """Whether the LU path's estimated peak memory (PARDISO where it is installed and the
+    matrix is large) fits in the memory available now (True when that is unknown)."""
+    import importlib.util
+
+    from fvsolver.options import AUTO_PARDISO_MIN_SIZE
+
+    rows = full_unknowns(ny, nsigma) / (2 if half else 1)
+    pardiso = rows >= AUTO_PARDISO_MIN_SIZE and importlib.util.find_spec("pypardiso") is not None
+    have = available_memory_bytes()
+    return have is None or full_memory_bytes_for(ny, nsigma, half, pardiso) <= have

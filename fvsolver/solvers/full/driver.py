@@ -13,7 +13,7 @@ from fvsolver.errors import InputError, SolverError
 from fvsolver.model.channel import Channel
 from fvsolver.model.rheology import Rheology
 from fvsolver.model.wellposed import static_zones_expected, threshold_margin
-from fvsolver.options import AUTO_MULTIGRID_MIN_SIZE, WHOLE_DOMAIN_LINEAR
+from fvsolver.options import WHOLE_DOMAIN_LINEAR
 from fvsolver.solvers import direct
 from fvsolver.solvers.full.continuation import Stage, solve_continued, solve_level
 from fvsolver.solvers.full.linear import Linear
@@ -54,13 +54,19 @@ def linear_solver(name: str):
 
 def auto_linear(prob, mass):
     """``linear = "auto"``: the sparse LU (its back-end by the matrix size,
-    :func:`fvsolver.solvers.direct.resolve`) below AUTO_MULTIGRID_MIN_SIZE unknowns, the
-    Newton-multigrid from there, for a FullProblem or HalfProblem whose grid coarsens at
-    least twice (docs/performance.md: equal to PARDISO at 512x128 on the half domain,
-    1.4x faster with 0.7x its memory at 1024x256)."""
+    :func:`fvsolver.solvers.direct.resolve`) where its estimated memory fits in what the
+    machine has, else the Newton-multigrid (a FullProblem or HalfProblem whose grid
+    coarsens at least twice), which needs less (linear in N) and is about as fast on the
+    largest grids: docs/performance.md (PARDISO against it at 512x128: 45 s against 45.5 s,
+    1.9 against 1.65 GB; 1024x256: 296 s against 233 s, 7.9 against 6.05 GB, but at Fr = 1
+    the multigrid took 13 pseudo-time steps and 813 s there)."""
+    from fvsolver.io import resources
     from fvsolver.solvers.full import newton_multigrid as nm
 
-    if prob.size >= AUTO_MULTIGRID_MIN_SIZE and nm.coarsens(prob, 2):
+    whole = getattr(prob, "full", prob)
+    if (isinstance(prob, (FullProblem, nm.HalfProblem))
+            and not resources.lu_fits(whole.ny, whole.nsigma, prob is not whole)
+            and nm.coarsens(prob, 2)):
         return nm.NewtonMultigridLinear(prob, mass)
     return Linear(prob, mass, backend="auto")
 

@@ -279,11 +279,14 @@ class NewtonMultigridLinear(Linear):
     level (the fine one at x, the coarse ones at the restricted states) and factors;
     ``solve`` returns the step, or None when GMRES ends above ``accept``."""
 
-    def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 60,
-                 rtol: float = 1e-4, accept: float = 0.1, refactor: float = 10.0,
-                 rebuild_after: int = 30, **cycle):
+    def __init__(self, prob: FullProblem, mass: np.ndarray, max_krylov: int = 100,
+                 rtol: float = 1e-6, accept: float = 0.1, refactor: float = 10.0,
+                 rebuild_after: int = 45, **cycle):
         if not isinstance(prob, (FullProblem, HalfProblem)):
             raise TypeError("Newton-multigrid needs a FullProblem or a HalfProblem")
+        # rtol 1e-6, not the LU path's 1e-4: at 1e-4 the steps were inexact along the edge
+        # columns' ill-conditioned directions (1024x256, Fr = 1: 13 final-grid steps with
+        # rejections at dtau ~ 4e6, 813 s; at 1e-6: 5 steps, 287 s; docs/projection.md)
         super().__init__(prob, mass, max_krylov=max_krylov, rtol=rtol, accept=accept)
         self.cycle = cycle
         #: > 1: the step matrices are rebuilt (same Jacobians) when dtau has changed by more
