@@ -119,22 +119,21 @@ def test_central_action_is_the_derivative_where_the_forward_one_is_not():
 
 
 def test_auto_takes_the_multigrid_where_the_lu_does_not_fit(monkeypatch):
-    from fvsolver.io import resources
-    from fvsolver.solvers.full import driver
+    from fvsolver.solvers import memory
     from fvsolver.solvers.full.linear import Linear
-    from fvsolver.solvers.full.newton_multigrid import NewtonMultigridLinear
+    from fvsolver.solvers.full.newton_multigrid import NewtonMultigridLinear, auto_linear
 
     prob, _ = scene_problem("reference", 32, 8)
     hp = HalfProblem(prob)
     odd = HalfProblem(scene_problem("reference", 12, 4)[0])  # 6 columns: coarsens once only
-    monkeypatch.setattr(resources, "available_memory_bytes", lambda: 64e9)
-    assert type(driver.auto_linear(hp, hp.mass())) is Linear  # the LU fits
-    monkeypatch.setattr(resources, "available_memory_bytes", lambda: 1e6)
-    assert isinstance(driver.auto_linear(hp, hp.mass()), NewtonMultigridLinear)
-    assert isinstance(driver.auto_linear(prob, prob.mass()), NewtonMultigridLinear)
-    assert type(driver.auto_linear(odd, odd.mass())) is Linear
-    assert not resources.multigrid_coarsens(12, True) and resources.multigrid_coarsens(32, True)
-    assert resources.multigrid_coarsens(16, False) and not resources.multigrid_coarsens(12, True)
+    monkeypatch.setattr(memory, "available_memory_bytes", lambda: 64e9)
+    assert type(auto_linear(hp, hp.mass())) is Linear  # the LU fits
+    monkeypatch.setattr(memory, "available_memory_bytes", lambda: 1e6)
+    assert isinstance(auto_linear(hp, hp.mass()), NewtonMultigridLinear)
+    assert isinstance(auto_linear(prob, prob.mass()), NewtonMultigridLinear)
+    assert type(auto_linear(odd, odd.mass())) is Linear
+    assert not memory.multigrid_coarsens(12, True) and memory.multigrid_coarsens(32, True)
+    assert memory.multigrid_coarsens(16, False) and not memory.multigrid_coarsens(12, True)
 
 
 def test_check_accepts_a_grid_only_the_multigrid_fits(monkeypatch):

@@ -82,8 +82,8 @@ def solve_level(prob: FullProblem, x0: np.ndarray, half: bool, on_good_state=Non
 def _direct(linear) -> bool:
     """Whether the linear solver factory is the LU-based one (the reduced problem is small
     and not a FullProblem: the multigrid preconditioners do not apply to it)."""
-    from fvsolver.solvers.full.driver import auto_linear
     from fvsolver.solvers.full.linear import Linear
+    from fvsolver.solvers.full.newton_multigrid import auto_linear
 
     # auto: a small (reduced) problem gets the LU
     return linear is Linear or linear is auto_linear or getattr(linear, "func", None) is Linear

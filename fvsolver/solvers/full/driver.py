@@ -44,31 +44,14 @@ def linear_solver(name: str):
 
         return NewtonMultigridLinear
     if name == "auto":
+        from fvsolver.solvers.full.newton_multigrid import auto_linear
+
         return auto_linear
     try:
         backend = direct.resolve(name)
     except ValueError as exc:
         raise InputError(str(exc), key="solver.linear") from None
     return functools.partial(Linear, backend=backend)
-
-
-def auto_linear(prob, mass):
-    """``linear = "auto"``: the sparse LU (its back-end by the matrix size,
-    :func:`fvsolver.solvers.direct.resolve`) where its estimated memory fits in what the
-    machine has, else the Newton-multigrid (a FullProblem or HalfProblem whose grid
-    coarsens at least twice), which needs less (linear in N) and is about as fast on the
-    largest grids: docs/performance.md (PARDISO against it at 512x128: 45 s against 45.5 s,
-    1.9 against 1.65 GB; 1024x256: 296 s against 233 s, 7.9 against 6.05 GB, but at Fr = 1
-    the multigrid took 13 pseudo-time steps and 813 s there)."""
-    from fvsolver.io import resources
-    from fvsolver.solvers.full import newton_multigrid as nm
-
-    whole = getattr(prob, "full", prob)
-    if (isinstance(prob, (FullProblem, nm.HalfProblem))
-            and not resources.lu_fits(whole.ny, whole.nsigma, prob is not whole)
-            and nm.coarsens(prob, 2)):
-        return nm.NewtonMultigridLinear(prob, mass)
-    return Linear(prob, mass, backend="auto")
 
 
 def regularisation_ladder(delta: float) -> list[float]:

@@ -338,6 +338,24 @@ class NewtonMultigridLinear(Linear):
         return dx
 
 
+def auto_linear(prob, mass):
+    """``linear = "auto"``: the sparse LU (its back-end by the matrix size,
+    :func:`fvsolver.solvers.direct.resolve`) where its estimated memory fits in what the
+    machine has, else the Newton-multigrid (a FullProblem or HalfProblem whose grid
+    coarsens at least twice), which needs less (linear in N) and is about as fast on the
+    largest grids: docs/performance.md (PARDISO against it at 512x128: 45 s against 45.5 s,
+    1.9 against 1.65 GB; 1024x256: 296 s against 233 s, 7.9 against 6.05 GB, but at Fr = 1
+    the multigrid took 13 pseudo-time steps and 813 s there)."""
+    from fvsolver.solvers import memory
+
+    whole = getattr(prob, "full", prob)
+    if (isinstance(prob, (FullProblem, HalfProblem))
+            and not memory.lu_fits(whole.ny, whole.nsigma, prob is not whole)
+            and coarsens(prob, 2)):
+        return NewtonMultigridLinear(prob, mass)
+    return Linear(prob, mass, backend="auto")
+
+
 def solve_multigrid(prob: FullProblem, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 100,
                     dtau0: float = 1.0, callback=None, cycle: dict | None = None, **kw):
     """Steady state of ``prob`` from ``x0`` by pseudo-time / Newton-Krylov steps with the
