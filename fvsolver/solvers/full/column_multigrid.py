@@ -124,6 +124,27 @@ def _prolongations(n, nyc):
     return p_cols.tocsr(), p_rows
 
 
+def stored_entries(levels) -> int:
+    """Entries of every level's step matrix A, block factors (``groups``) and coarsest LU
+    (``lu``, or None): the multigrids' memory measure."""
+    tot = 0
+    for lev in levels:
+        tot += lev.A.nnz
+        for *_, lu, _ in lev.groups:
+            tot += lu.L.nnz + lu.U.nnz
+        if lev.lu is not None:
+            tot += lev.lu.L.nnz + lev.lu.U.nnz
+    return tot
+
+
+def block_smooth(groups, x, b, order) -> None:
+    """One block Gauss-Seidel sweep over the groups (rows, unknowns, LU of their block,
+    A[rows]) in ``order``, in place on x."""
+    for c in order:
+        rows, cols, lu, a_rows = groups[c]
+        x[cols] += lu.solve(b[rows] - a_rows @ x)
+
+
 @dataclass
 class Level:
     """One level of a semi-coarsening hierarchy: the matrix, the smoother's groups
@@ -149,19 +170,10 @@ class SemiCoarsening:
     @property
     def nnz(self) -> int:
         """Stored entries: matrices and factors (a memory measure)."""
-        tot = 0
-        for lev in self.levels:
-            tot += lev.A.nnz
-            for _, _, lu, _ in lev.groups:
-                tot += lu.L.nnz + lu.U.nnz
-            if lev.lu is not None:
-                tot += lev.lu.L.nnz + lev.lu.U.nnz
-        return tot
+        return stored_entries(self.levels)
 
     def _smooth(self, lev, x, b, order):
-        for c in order:
-            rows, cols, lu, a_rows = lev.groups[c]
-            x[cols] += lu.solve(b[rows] - a_rows @ x)
+        block_smooth(lev.groups, x, b, order)
 
     def _cycle(self, i, b):
         lev = self.levels[i]

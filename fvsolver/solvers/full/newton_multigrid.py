@@ -27,6 +27,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from fvsolver.solvers.full.column_multigrid import block_smooth, stored_entries
 from fvsolver.solvers.full.gmres import right_gmres, step_action
 from fvsolver.solvers.full.grid_transfer import half_transfers, transfers
 from fvsolver.solvers.full.half import HalfProblem
@@ -220,19 +221,10 @@ class NewtonMultigrid:
 
     @property
     def nnz(self) -> int:
-        tot = 0
-        for g in self.grids:
-            tot += g.A.nnz
-            for *_, lu, _ in g.groups:
-                tot += lu.L.nnz + lu.U.nnz
-            if g.lu is not None:
-                tot += g.lu.L.nnz + g.lu.U.nnz
-        return tot
+        return stored_entries(self.grids)
 
     def _smooth(self, g, x, b, order):
-        for c in order:
-            rows, cols, lu, a_rows = g.groups[c]
-            x[cols] += lu.solve(b[rows] - a_rows @ x)
+        block_smooth(g.groups, x, b, order)
 
     def cycle(self, b, i=0, x=None):
         g = self.grids[i]
