@@ -36,8 +36,8 @@ class SolverSettings:
     :mod:`fvsolver.solvers.direct` ("auto": SuperLU below AUTO_PARDISO_MIN_SIZE unknowns,
     PARDISO where the optional pypardiso is installed, else SuperLU, and the Newton-multigrid
     where the LU's estimated memory does not fit; "superlu"; "pardiso"), or "multigrid" (GMRES
-    preconditioned by a column-block
-    multigrid, :mod:`fvsolver.solvers.full.column_multigrid`; the whole domain),
+    preconditioned by a column-block multigrid, :mod:`fvsolver.solvers.full.column_multigrid`;
+    the whole domain),
     "projection" (``[solver] method = "projection"``: GMRES preconditioned by the
     pressure-correction sweep, :mod:`fvsolver.solvers.full.projection`; the whole domain), or
     "newton-multigrid" (``[solver] method = "multigrid"``: GMRES preconditioned by a cycle over
