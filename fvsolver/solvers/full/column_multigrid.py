@@ -242,15 +242,10 @@ class MultigridLinear(PreconditionedKrylov):
         self.solves = 0
         self.max_nnz = 0
 
-    def _factor(self, dtau):
-        a = (sp.diags(self.mass / dtau) - self.jac).tocsr()
-        try:
-            self.lu = ColumnMultigrid(a, self.prob.nsigma, self.prob.ny, **self.cycle)
-            self.max_nnz = max(self.max_nnz, self.lu.nnz)
-        except RuntimeError:  # a singular block or coarse matrix: the step is rejected
-            self.lu = None
-        self.dtau = dtau
-        self.factorisations += 1
+    def build(self, a):
+        mg = ColumnMultigrid(a, self.prob.nsigma, self.prob.ny, **self.cycle)
+        self.max_nnz = max(self.max_nnz, mg.nnz)
+        return mg
 
 
 @dataclass

@@ -99,9 +99,21 @@ def jfnk_step(prob, mass, x, r, dtau, precondition, rtol: float, restart: int,
 
 class PreconditionedKrylov(Linear):
     """A :class:`Linear` whose every implicit step is GMRES on the exact Jacobian action
-    (:func:`jfnk_step`), preconditioned by ``self.lu``, a callable that the subclass's
-    ``_factor(dtau)`` builds (None: singular, the step is rejected); used by the column
-    multigrid and the pressure-correction sweep."""
+    (:func:`jfnk_step`), preconditioned by ``self.lu``, the callable that the subclass's
+    ``build(a)`` makes from the step matrix a = M/dtau - J (a RuntimeError there: singular,
+    the step is rejected); used by the column multigrid and the pressure-correction sweep."""
+
+    def build(self, a: sp.csr_matrix):
+        raise NotImplementedError
+
+    def _factor(self, dtau):
+        a = (sp.diags(self.mass / dtau) - self.jac).tocsr()
+        try:
+            self.lu = self.build(a)
+        except RuntimeError:  # a singular block, line or coarse matrix: the step is rejected
+            self.lu = None
+        self.dtau = dtau
+        self.factorisations += 1
 
     def solve(self, x, r, dtau):
         if self.fresh and dtau != self.dtau:

@@ -186,14 +186,8 @@ class ProjectionLinear(PreconditionedKrylov):
         self.x = x.copy()
         super().refresh(x, r, dtau)
 
-    def _factor(self, dtau):
-        a = (sp.diags(self.mass / dtau) - self.jac).tocsr()
-        try:
-            self.lu = ProjectionSweep(self.prob, self.x, a, cycle=self.cycle)
-        except RuntimeError:  # a singular line or surface matrix: the step is rejected
-            self.lu = None
-        self.dtau = dtau
-        self.factorisations += 1
+    def build(self, a):
+        return ProjectionSweep(self.prob, self.x, a, cycle=self.cycle)
 
 
 @dataclass
