@@ -31,7 +31,7 @@ DATA = ROOT / "tests" / "data" / "regression"
 
 #: the version of the discretisation behind each kind of reference (in the file names)
 VERSIONS = {"full": "v2", "multigrid": "v2", "asymptotic": "v2", "compare": "v2", "infer": "v1",
-            "transient": "v2", "dem": "v1"}
+            "transient": "v2", "dem": "v2"}
 
 #: every full solve of the set is converged to this max |residual| (the case's own tolerance
 #: is 1e-8): the references then hold the discrete solution to about 1e-10 (see TOLERANCES)
@@ -73,6 +73,7 @@ RUNS = (
     # the DEM scenes' continuum (their [dem] tables do not change the continuum problem)
     Run("dem-reduced-16x4", "run", "dem-reduced", _grid(16, 4), "half"),
     Run("dem-paper-16x4", "run", "dem-paper", _grid(16, 4), "half"),
+    Run("dem-smoke-16x4", "run", "dem-smoke", _grid(16, 4), "half"),
     Run("validity-barker-gray-16x4", "run", "validity-barker-gray", _grid(16, 4), "half"),
     Run("validity-lab-like-16x4", "run", "validity-lab-like", _grid(16, 4), "half"),
     Run("validity-steep-linear-16x4", "run", "validity-steep-linear", _grid(16, 4), "half"),
@@ -93,7 +94,9 @@ RUNS = (
     Run("parabola-29deg-transient-Fr2-16x4", "run", "parabola-29deg",
         (*_grid(16, 4), "solver.method='transient'", "flow.froude=2"), "whole", ("transient",)),
     # the grain scale: `fvsolver dem --coarse-grain` on seeded synthetic dumps of the reduced
-    # DEM scene (dem.nc: phi, velocities, stress, I, the laws' ratios, the surface)
+    # DEM scene (dem.nc: phi, velocities, stress, I, the laws' ratios, the surface), one
+    # window a snapshot (independent frames), laws fitted although four windows of random
+    # frames are no run the steadiness gate speaks for
     Run("dem-reduced-coarse-grain-16x4", "dem", "dem-reduced", _grid(16, 4), "dem", ("dem",)),
     # compare: difference.nc, of a channel and of the flat bed (compared file to file)
     Run("parabola-29deg-16x4", "compare", "parabola-29deg", _grid(16, 4), "half", ("compare",)),
@@ -127,7 +130,8 @@ COMPARED = {
 COMPARED["multigrid"] = COMPARED["full"]
 #: the coarse-grained grains: the fields, their standard errors, the section the grains fill
 COMPARED["dem"] = ("phi", "u", "v", "w", "s", "phi_se", "u_se", "v_se", "w_se", "width",
-                   "y_left", "y_right", "phi_bulk", "surface_ratio_fit", "n_snapshots")
+                   "y_left", "y_right", "phi_bulk", "surface_ratio_fit", "n_snapshots",
+                   "n_windows", "sigma_kinetic_xx", "sigma_contact_xx")
 #: the transient's final (steady) state: the fields, the section, the flux it carries
 COMPARED["transient"] = (*FIELDS, "width", "y_left", "y_right", "flux", "area",
                          "surface_ratio_fit")
@@ -233,7 +237,7 @@ def run_one(run: Run, out: Path) -> dict[str, Path]:
     if run.command == "dem":
         dumps = synthetic_dumps(run, out)
         args = ["dem", str(ROOT / "cases" / run.case), "--out", str(out), "--quiet",
-                "--coarse-grain", *map(str, dumps)]
+                "--coarse-grain", *map(str, dumps), "--window", "1e-9", "--unsteady-ok"]
         for s in run.sets:
             args += ["--set", s]
         if main(args) != 0:

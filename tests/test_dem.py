@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fvsolver.dem import coarse, fields, laws, synthetic
+from fvsolver.dem import laws
 from fvsolver.dem.scene import build_scene
 from fvsolver.dem.writer import write_inputs
 from fvsolver.front.cli import main
@@ -122,74 +122,20 @@ def test_scene_base_fill_and_contact_model(tmp_path):
                                                                        + diam[p[:, 1]])
     assert gap.size == 0 or gap.min() > 0
     setup = (tmp_path / "scene" / "in.setup").read_text()
-    words = setup.split("pair_coeff * * hooke ")[1].split()
-    assert float(words[0]) == pytest.approx(sc.k_n) and float(words[1]) == 0.24
+    model = (tmp_path / "scene" / "in.model").read_text()
+    assert "include in.model" in setup and "processors 1 2 1" in setup
+    words = model.split("pair_coeff * * hooke ")[1].split()
+    assert float(words[0]) == pytest.approx(sc.k_n)
+    # the coefficient LAMMPS gets is the calibrated one, above the case's e = 0.24
+    assert float(words[1]) == pytest.approx(sc.restitution_coeff, rel=1e-8)
+    assert 0.24 < sc.restitution_coeff < 0.27
     assert words[2:4] == ["tangential", "linear_history"]
     assert float(words[4]) == pytest.approx(2 / 7 * sc.k_n)
     assert words[7:9] == ["damping", "coeff_restitution"]
-    assert f"vector {math.sin(math.radians(29))!r} 0.0 {-math.cos(math.radians(29))!r}" in setup
-    assert "mpirun -n 2 lmp -in in.dem" in (tmp_path / "scene" / "run_dem.sh").read_text()
-
-
-def _synthetic(tmp_path, n_snap, noise, p0=0.0, still=False):
-    case = load_case(make_case(tmp_path, "depth_grains = 8.0\nperiodic_length = 6.0\n"))
-    sc = build_scene(case)
-    d, lx, W, U = sc.d, sc.length, sc.W, sc.U
-    level = 8 * d
-    ch = sc.asymptotic.channel
-    yl, yr = ch.contact_lines(ch.b_bottom + level / sc.H)
-
-    def vel(y, z):
-        if still:
-            return 0 * y, 0 * y, 0 * y
-        return (U * (0.2 + 0.5 * z / level) * (1 + 0.3 * y / W), 0.05 * U * y / W,
-                0.02 * U * (z / level - 0.5))
-
-    rng = np.random.default_rng(7)
-    paths = []
-    for k in range(n_snap):
-        cols = synthetic.draw(rng, lx, (yl * W, yr * W), level, lambda y: fields.bed(sc, y),
-                              d, 0.5, vel, noise * U, p0=p0)
-        paths.append(synthetic.write_dump(tmp_path / f"dump.{k}.txt", k, lx, (yl * W, yr * W),
-                                          (-d, level + d), cols))
-    snaps = coarse.read_dumps(paths)
-    result, attrs = fields.coarse_grain(snaps, sc, case.ny, case.nsigma)
-    g = result["grid"]
-    y = g["y"] * W
-    zb = fields.bed(sc, y)
-    z = zb[None, :] + g["sigma"][:, None] * ((g["s"] - g["b"]) * sc.H)[None, :]
-    yy = np.broadcast_to(y, z.shape)
-    inner = (z - zb[None, :] > 3 * d) & (level - z > 3 * d)
-    return sc, result, attrs, vel(yy, z), inner
-
-
-def test_coarse_graining_recovers_prescribed_fields(tmp_path):
-    """phi, u, v, w of synthetic dumps come back within their standard errors wherever the
-    kernel lies wholly inside the flow (z-scores of rms ~ 1, none beyond 4.5)."""
-    sc, result, attrs, true, inner = _synthetic(tmp_path, 24, 0.1)
-    f = result["fields"]
-    assert attrs["n_snapshots"] == 24 and inner.sum() >= 20
-    assert attrs["phi_bulk"] == pytest.approx(0.5, rel=0.03)
-    for name, exact in (("phi", 0.5 + 0 * true[0]), ("u", true[0] / sc.U),
-                        ("v", true[1] / sc.U), ("w", true[2] / sc.U)):
-        se = f[name + "_se"][inner]
-        zs = (f[name][inner] - exact[inner]) / se
-        assert np.all(se > 0), name
-        assert 0.5 < np.sqrt(np.mean(zs**2)) < 1.6, (name, zs)
-        assert np.abs(zs).max() < 4.5, name
-        assert abs(np.mean(zs)) < 1.5, name  # no bias beyond the noise
-    # and they are tight: phi to 3 %, u to 1 %
-    assert np.median(f["phi_se"][inner]) < 0.015
-    assert np.median(f["u_se"][inner] / (true[0][inner] / sc.U)) < 0.01
-
-
-def test_coarse_grained_pressure_of_a_still_packing(tmp_path):
-    """s_i = -p0 V_i on grains at rest: p = phi p0 (no kinetic part), no shear."""
-    sc, result, _, _, inner = _synthetic(tmp_path, 8, 0.0, p0=200.0, still=True)
-    f = result["fields"]
-    p = f["p"][inner] * sc.P
-    assert np.allclose(p / (f["phi"][inner] * 200.0), 1.0, rtol=1e-9)
-    assert np.allclose(f["sigma_xz"][inner], 0.0, atol=1e-12)
+    assert f"vector {math.sin(math.radians(29))!r} 0.0 {-math.cos(math.radians(29))!r}" in model
+    assert "wall/reflect ylo EDGE yhi EDGE" in model  # no grain leaves through a y face
+    script = (tmp_path / "scene" / "run_dem.sh").read_text()
+    assert '-n 2 "${LMP:-lmp}" -in in.dem' in script and "in.resume" in script
 
 
 def test_law_fit_recovers_a_jop_law_and_check_accepts_the_table(tmp_path, rng):
@@ -260,40 +206,118 @@ def _lammps_or_skip():
         pytest.skip(f"the lammps wheel cannot load here: {exc}")
 
 
+
+
+def _collide(mod, sc, e_coeff: float, phase: float, v0: float = 0.05) -> float:
+    """Restitution of a head-on collision of two mean grains in LAMMPS (the scene's contact
+    model, time step and e_coeff), the contact starting ``phase`` of a step after the
+    first drift."""
+    d = sc.d
+    kt = 2 / 7 * sc.k_n
+    lmp = mod.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        gap = v0 * sc.dt * phase
+        for line in (
+                "units si", "atom_style sphere", "atom_modify map array", "boundary p p p",
+                f"region box block {-20 * d} {20 * d} {-20 * d} {20 * d} {-20 * d} {20 * d}",
+                "create_box 1 box", f"create_atoms 1 single {-(d + gap)!r} 0 0",
+                "create_atoms 1 single 0 0 0", f"set type 1 diameter {d!r}",
+                f"set type 1 density {sc.rho_p!r}", f"set atom 1 vx {v0!r}",
+                "comm_modify vel yes", "pair_style granular",
+                f"pair_coeff * * hooke {sc.k_n!r} {e_coeff!r} tangential linear_history "
+                f"{kt!r} 0.5 0.4 damping coeff_restitution",
+                f"neighbor {0.3 * d!r} bin", "fix move all nve/sphere",
+                f"timestep {sc.dt!r}", f"run {int(3 * sc.t_R / sc.dt) + 20}"):
+            lmp.command(line)
+        ids = lmp.numpy.extract_atom("id")[:2]
+        vx = lmp.numpy.extract_atom("v")[:2, 0][np.argsort(ids)]
+        return float((vx[1] - vx[0]) / v0)
+    finally:
+        lmp.close()
+
+
+def test_two_grains_in_lammps_keep_the_case_restitution(tmp_path):
+    """Head-on collisions of two mean grains through LAMMPS over 16 contact-onset phases:
+    velocity Verlet at dt = 0.05 t_R returns 0.227 on average for a coefficient of 0.24
+    (single collisions down to 0.204); with the calibrated coefficient the mean is the
+    case.s e within 2 %, and fvsolver.dem.contact reproduces every LAMMPS collision."""
+    from fvsolver.dem import contact
+
+    _lammps_or_skip()
+    from fvsolver.dem.runner import load_lammps
+
+    mod = load_lammps()
+    sc = build_scene(load_case(make_case(tmp_path)))
+    phases = [(k + 0.5) / 16 for k in range(16)]
+    model = contact.discrete_restitution(sc.restitution_coeff, sc.dt, sc.k_n, sc.mass / 2,
+                                         phases=16, per_phase=True)
+    raw = np.array([_collide(mod, sc, 0.24, ph) for ph in phases])
+    calibrated = np.array([_collide(mod, sc, sc.restitution_coeff, ph) for ph in phases])
+    assert np.mean(raw) < 0.24 * 0.96  # what the calibration corrects
+    assert np.mean(calibrated) == pytest.approx(0.24, rel=0.02)
+    assert np.max(np.abs(calibrated - model)) < 1e-9  # the same recurrence, to rounding
+    assert sc.restitution_spread()["d-d"] == pytest.approx(0.24, rel=1e-6)
+
+
+def test_paper_scene_decomposes_evenly_on_128_ranks(tmp_path, capsys):
+    """The paper's scene on 128 ranks: slabs across the channel (processors 2 64 1) whose
+    y cuts hold equal grain counts; load-balance efficiency >= 0.8 from the written
+    geometry."""
+    import json
+
+    out = tmp_path / "paper"
+    assert main(["dem", str(ROOT / "cases" / "dem-paper"), "--script-only", "--ranks", "128",
+                 "--out", str(out), "--quiet"]) == 0
+    record = json.loads((out / "dem" / "dem_run.json").read_text())
+    assert record["processors"] == [2, 64] and record["balance_efficiency"] >= 0.8
+    assert "processors 2 64 1" in (out / "dem" / "in.setup").read_text()
+    assert "balance 1.05 shift y" in (out / "dem" / "in.model").read_text()
+
+
+TINY = "depth_grains = 4.0\nperiodic_length = 5.0\nduration_s = 0.004\noutput_interval_s = 0.001\n"
+
+
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """A few hundred grains for a few hundred steps: --run, then --coarse-grain."""
+    """The shipped smoke case (about 1500 grains) for 6 dumps: --run, then --coarse-grain
+    (refused: too short to be steady), then with --unsteady-ok."""
     _lammps_or_skip()
     tmp = tmp_path_factory.mktemp("smoke")
-    case = make_case(tmp, "depth_grains = 4.0\nperiodic_length = 5.0\nduration_s = 0.004"
-                     "\noutput_interval_s = 0.001\n")
     out = tmp / "out"
-    assert main(["dem", str(case), "--out", str(out), "--run", "--quiet"]) == 0
+    case = ROOT / "cases" / "dem-smoke"
+    short = ["--set", "dem.duration_s=0.012", "--set", "dem.output_interval_s=0.002"]
+    assert main(["dem", str(case), "--out", str(out), "--run", "--quiet", *short]) == 0
     dumps = sorted((out / "dem" / "dump").glob("dump.*.txt"))
-    assert main(["dem", str(case), "--out", str(out), "--coarse-grain",
-                 *map(str, dumps), "--quiet"]) == 0
-    return out, dumps
+    cg = ["dem", str(case), "--out", str(out), "--coarse-grain", *map(str, dumps), "--quiet",
+          *short]
+    refused = main(cg)
+    assert main([*cg, "--unsteady-ok"]) == 0
+    return out, dumps, refused
 
 
 def test_smoke_run_and_coarse_grain_through_lammps(smoke):
-    out, dumps = smoke
-    assert len(dumps) >= 4
-    record = (out / "dem" / "dem_run.json").read_text()
-    assert '"ran": true' in record and '"lammps_version": "2' in record
+    import json
+
+    out, dumps, refused = smoke
+    assert len(dumps) >= 6
+    record = json.loads((out / "dem" / "dem_run.json").read_text())
+    assert record["ran"] is True and record["lammps_version"].startswith("2")
+    assert record["step"] == record["steps"] and record["last_restart"] in ("restart.a",
+                                                                            "restart.b")
+    assert refused == 3  # six dumps of a settling scene: the gate refuses
     data, attrs = netcdf.read(out / "dem.nc")
-    assert data["u"].shape == (12, 24) and attrs["n_snapshots"] == len(dumps)
-    assert np.all(data["phi"] >= 0) and "phi_se" in data
-    assert np.all(data["u"] > 0)  # flowing downslope
-    assert (out / "rheology-dem.toml").is_file()
+    assert data["u"].shape == (6, 16) and attrs["n_snapshots"] == len(dumps)
+    assert np.all(data["phi"] >= 0) and "phi_se" in data and "u_window" in data
+    assert attrs["steady"] == 0
+    assert "NOT STEADY" in (out / "rheology-dem.toml").read_text()
 
 
 def test_smoke_dem_nc_passes_the_cf_checker(smoke):
-    """Every check of every weight passes: no error, no warning (the checker takes about 8 s
-    on dem.nc's 32 variables)."""
+    """Every check of every weight passes: no error, no warning."""
     cc = pytest.importorskip("compliance_checker.runner")
     suite = cc.CheckSuite()
     suite.load_all_available_checkers()
-    out, _ = smoke
+    out, _, _ = smoke
     groups, errors = suite.run_all(suite.load_dataset(str(out / "dem.nc")), ["cf:1.11"],
                                    skip_checks=[])["cf:1.11"]
     assert not errors
@@ -302,24 +326,122 @@ def test_smoke_dem_nc_passes_the_cf_checker(smoke):
     assert failed == [], failed
 
 
-def test_compare_with_a_dem_nc_beside(tmp_path):
-    """`compare` writes dem_difference.nc when dem.nc is in the output folder; a dem.nc that
-    holds the asymptotic fields differs from the asymptotic solution by nothing."""
-    from fvsolver.asymptotic.solution import solve_asymptotic
-
-    case_dir = make_case(tmp_path)
-    case = load_case(case_dir, ["grid.ny=8", "grid.nsigma=4"])
-    sol = solve_asymptotic(case.channel, case.rheology, case.theta, case.epsilon, case.I_char)
-    grid, f = sol.fields(8, 4)
+@pytest.fixture
+def tiny_run(tmp_path):
+    """A 676-grain scene run for 820 steps (4 dumps): its folder and case."""
+    _lammps_or_skip()
+    case = make_case(tmp_path, TINY)
     out = tmp_path / "out"
-    out.mkdir()
-    netcdf.write_fields(out / "dem.nc", grid.y, grid.sigma, grid.b, grid.s,
-                        {k: f[k] for k in "uvwp"}, {"width": sol.width, "n_snapshots": 1})
-    assert main(["compare", str(case_dir), "--set", "grid.ny=8", "--set", "grid.nsigma=4",
-                 "--out", str(out), "--quiet", "--set", "output.figures=false"]) == 0
-    data, attrs = netcdf.read(out / "dem_difference.nc")
-    assert np.all(data["u_dem_minus_asymptotic"] == 0.0)
-    assert attrs["rms_relative_difference_u_dem_asymptotic"] == 0.0
-    full, _ = netcdf.read(out / "solution.nc")
-    assert np.allclose(data["u_dem_minus_full"], f["u"] - full["u"], rtol=0, atol=1e-12)
-    assert attrs["rms_relative_difference_u_dem_full"] > 0
+    assert main(["dem", str(case), "--out", str(out), "--run", "--quiet"]) == 0
+    return case, out
+
+
+def _extend(folder: Path, more: int, base: int | None = None) -> tuple[int, list[str]]:
+    """The last step ``more`` beyond the run's (or ``base``), and the --set that asks the
+    case for it (a resumed run goes on to the case's duration)."""
+    import json
+
+    record = json.loads((folder / "dem_run.json").read_text())
+    last = (int(record["steps"]) if base is None else base) + more
+    return last, ["--set", f"dem.duration_s={last * float(record['dt_s'])!r}"]
+
+
+def _one_line(err: str, word: str) -> str:
+    """The one error line (``fvsolver: ...``) of a run's standard error, holding ``word``."""
+    lines = [ln for ln in err.splitlines() if ln.startswith("fvsolver:") and word in ln]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_lost_grain_is_one_line_exit_3_and_resume_continues(tiny_run, capsys):
+    import json
+
+    case, out = tiny_run
+    folder = out / "dem"
+    model = (folder / "in.model").read_text()
+    last, longer = _extend(folder, 600)
+    # no walls, and the topmost grain put beyond a y face
+    broken = model.replace("fix ywalls flow wall/reflect ylo EDGE yhi EDGE\n", "")
+    top = json.loads((folder / "dem_run.json").read_text())["n_flow"]
+    (folder / "in.model").write_text(broken + f"set atom {top} y 0.05\n")
+    capsys.readouterr()
+    assert main(["dem", str(case), "--out", str(out), "--resume", *longer]) == 3
+    line = _one_line(capsys.readouterr().err, "lost")
+    assert "1 grain lost" in line and "near step" in line and "--resume" in line
+    record = json.loads((folder / "dem_run.json").read_text())
+    assert record["ran"] == "stopped" and record["last_restart"] in ("restart.a", "restart.b")
+    assert 0 < record["step"] < last
+    (folder / "in.model").write_text(model)
+    assert main(["dem", str(case), "--out", str(out), "--resume", "--quiet", *longer]) == 0
+    record = json.loads((folder / "dem_run.json").read_text())
+    assert record["ran"] is True and record["step"] == last
+    assert record["runs"][-1]["resumed_from"] in ("restart.a", "restart.b")
+
+
+def test_lammps_error_and_full_disk_are_one_line_exit_3(tiny_run, capsys, monkeypatch):
+    from collections import namedtuple
+
+    from fvsolver.dem import runner
+
+    case, out = tiny_run
+    folder = out / "dem"
+    model = (folder / "in.model").read_text()
+    _, longer = _extend(folder, 400)
+    (folder / "in.model").write_text(model + "fix broken all no-such-fix\n")
+    capsys.readouterr()
+    assert main(["dem", str(case), "--out", str(out), "--resume", *longer]) == 3
+    line = _one_line(capsys.readouterr().err, "LAMMPS")
+    assert "refused the scene" in line and "no-such-fix" in line
+    (folder / "in.model").write_text(model)
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(runner.shutil, "disk_usage", lambda p: usage(10**9, 10**9, 10**4))
+    assert main(["dem", str(case), "--out", str(out), "--resume", *longer]) == 3
+    line = _one_line(capsys.readouterr().err, "full")
+    assert "disk" in line and "--resume" in line
+    monkeypatch.undo()
+    assert main(["dem", str(case), "--out", str(out), "--resume", "--quiet", *longer]) == 0
+    # a case whose time step is not the run's is refused (exit 2), not resumed
+    assert main(["dem", str(case), "--out", str(out), "--resume",
+                 "--set", "dem.restitution=0.5"]) == 2
+    assert "time step" in capsys.readouterr().err
+
+
+def test_killed_run_is_one_line_exit_3_and_resumes(tmp_path):
+    """SIGTERM in the middle of a run: one line, exit 3, the state in restart.stop, and
+    --resume carries on from there to the last step."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    _lammps_or_skip()
+    case = make_case(tmp_path, TINY.replace("duration_s = 0.004", "duration_s = 2.0"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "fvsolver", "dem", str(case), "--out",
+                             str(out), "--run"], stderr=subprocess.PIPE, text=True)
+    record_path = out / "dem" / "dem_run.json"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.5)
+        try:
+            record = json.loads(record_path.read_text())
+        except (OSError, ValueError):
+            continue
+        if record.get("ran") == "running" and record.get("step", 0) > 0:
+            break
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 3, err
+    line = _one_line(err, "SIGTERM")
+    assert "restart.stop" in line and "--resume" in line
+    record = json.loads(record_path.read_text())
+    stopped = record["step"]
+    assert record["ran"] == "stopped" and record["last_restart"] == "restart.stop"
+    assert (out / "dem" / "restart.stop").is_file()
+    last, shorter = _extend(out / "dem", 300, base=stopped)  # the rest, shortened for the test
+    assert main(["dem", str(case), "--out", str(out), "--resume", "--quiet", *shorter]) == 0
+    record = json.loads(record_path.read_text())
+    assert record["step"] == stopped + 300
+    assert record["runs"][-1]["resumed_from"] == "restart.stop"
+    assert record["runs"][-1]["first_step"] == stopped

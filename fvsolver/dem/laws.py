@@ -2,12 +2,21 @@
 the package's law forms, with uncertainties, written as a ``[rheology]`` table.
 
 Each form allowed for a coefficient (fvsolver.model.rheology.ALLOWED_LAWS, Barker-Gray left
-out) is fitted by weighted least squares (weights 1 / se^2 where the snapshots give a
-standard error, else equal), its parameters' standard errors from the covariance scaled by
-the reduced chi^2; a form with a parameter whose standard error exceeds its value is
-dropped (the cells do not determine it), and the form with the lowest AIC (chi^2 + 2 k)
-among those left that build a valid law is written. The cells used: at least 3 kernel
-widths from the bed and the surface, with p > 0 (the shallow edges are left out).
+out) is fitted by least squares with equal weights: weights 1 / se^2 from a handful of
+windows are themselves noisy, and on synthetic dumps they made the estimates 1.6 times
+noisier and their errors hard to state (docs/dem.md); the standard errors se enter chi^2,
+the goodness of fit. Neighbouring cells share grains through the kernel, so their
+errors correlate: the N cells carry the information of N_eff = N^2 / sum_ij rho_ij
+independent ones (:func:`fvsolver.dem.kernel.effective_cells`), so AIC = chi^2 / kappa +
+2 k with kappa = N / N_eff. The parameters' standard errors are the jackknife's over the
+time windows: the form fitted again to the fields of every window but one, var = (n - 1)/n
+sum (p_j - p_mean)^2, which holds whatever the cells' correlation is, as long as the windows
+are independent (docs/dem.md: verified against the scatter of disjoint groups of frames).
+With fewer than three windows, the fit's covariance (scaled by the reduced chi^2 where that
+exceeds 1) times kappa stands in. A form with a parameter whose standard error
+exceeds its value is dropped (the cells do not determine it), and the form with the lowest
+AIC among those left that build a valid law is written. The cells used: those whose kernel
+lies wholly inside the flow, with p > 0 (the shallow edges are left out).
 """
 
 from __future__ import annotations
@@ -19,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import OptimizeWarning, curve_fit
 
+from fvsolver.dem.kernel import effective_cells
 from fvsolver.errors import InputError
 from fvsolver.io.atomic import atomic_path
 from fvsolver.io.toml_writer import toml_value
@@ -50,10 +60,13 @@ def _start(name, i, y):
     return [a, b, max(float(np.max(i)), 1e-3)]
 
 
-def fit_one(coefficient: str, i, y, se=None) -> list[dict]:
-    """Every form's fit: dicts with law, params, errors, chi2, aic (sorted by aic)."""
+def fit_one(coefficient: str, i, y, se=None, kappa: float = 1.0,
+            replicates=None) -> list[dict]:
+    """Every form's fit: dicts with law, params, errors, chi2, aic (sorted by aic);
+    ``kappa`` = N / N_eff, the correlation of the cells' errors; ``replicates``: (I, y)
+    pairs of the leave-one-window-out fields, whose fits give the errors (jackknife)."""
     fits = []
-    sigma = se if se is not None and np.all(se > 0) else None
+    sigma = se if se is not None and np.all(se > 0) else None  # for chi^2 only
     for name in FORMS[coefficient]:
         k = len(law_parameters(name))
         if i.size <= k:
@@ -61,53 +74,89 @@ def fit_one(coefficient: str, i, y, se=None) -> list[dict]:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", OptimizeWarning)
-                p, cov = curve_fit(_model(name), i, y, p0=_start(name, i, y), sigma=sigma,
-                                   absolute_sigma=False, maxfev=20000)
+                p, cov = curve_fit(_model(name), i, y, p0=_start(name, i, y), maxfev=20000)
             params = dict(zip(law_parameters(name), map(float, p), strict=True))
             make_law({"law": name, **params}, coefficient)
         except (RuntimeError, ValueError, InputError):
             continue
         resid = (y - _model(name)(i, *p)) / (sigma if sigma is not None else 1.0)
         chi2 = float(np.sum(resid**2))
+        cov = cov * kappa  # (curve_fit scaled it by the residual variance)
         err = np.sqrt(np.clip(np.diag(cov), 0, None)) if np.all(np.isfinite(cov)) else \
             np.full(k, math.inf)
+        method = "covariance x kappa"
+        if replicates:
+            jack = _jackknife(name, p, replicates)
+            if jack is not None:
+                err, method = jack, f"jackknife over {len(replicates)} windows"
         if name != "constant" and not all(np.abs(err) < np.abs(p)):
             continue  # a parameter the cells do not determine: a simpler form says as much
         fits.append({"law": name, "params": params,
                      "errors": dict(zip(law_parameters(name), map(float, err), strict=True)),
-                     "chi2": chi2, "aic": chi2 + 2 * k, "n": int(i.size)})
+                     "chi2": chi2, "aic": chi2 / kappa + 2 * k, "n": int(i.size),
+                     "kappa": kappa, "error_method": method})
     if not fits:
         raise InputError(f"no law fits the DEM's {coefficient}(I) ({i.size} cells)",
                          key="--coarse-grain")
     return sorted(fits, key=lambda f: f["aic"])
 
 
-def fit_laws(fields: dict, cells: np.ndarray) -> dict[str, list[dict]]:
-    """The fits of mu1, N1, N2 against I over ``cells`` (boolean (sigma, xi) array)."""
+def _jackknife(name: str, p, replicates):
+    """Jackknife standard errors of the parameters, or None if a replicate fit fails."""
+    values = []
+    for ij, yj in replicates:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", OptimizeWarning)
+                pj, _ = curve_fit(_model(name), ij, yj, p0=p, maxfev=20000)
+        except (RuntimeError, ValueError):
+            return None
+        values.append(pj)
+    values = np.asarray(values)
+    n = values.shape[0]
+    return np.sqrt((n - 1) / n * np.sum((values - values.mean(axis=0)) ** 2, axis=0))
+
+
+def fit_laws(fields: dict, cells: np.ndarray, positions=None, width: float | None = None,
+             replicates=None) -> dict[str, list[dict]]:
+    """The fits of mu1, N1, N2 against I over ``cells`` (boolean (sigma, xi) array);
+    ``positions`` (y, z arrays of the cells, m) and the kernel ``width`` give the cells'
+    correlation (without them the cells count as independent); ``replicates``: the
+    leave-one-window-out fields (coarse_grain's), for jackknife errors."""
     i = fields["inertial_number"][cells]
     if i.size < 2:
         raise InputError(f"{i.size} usable cells: too few to fit laws (a deeper flow, or a "
                          "narrower kernel)", key="--coarse-grain")
+    kappa = 1.0
+    if positions is not None and width is not None:
+        kappa = i.size / effective_cells(positions[0][cells], positions[1][cells], width)
     out = {}
     for name in ("mu1", "N1", "N2"):
         se = fields.get(name + "_se")
+        reps = None if not replicates else [(r["inertial_number"][cells], r[name][cells])
+                                             for r in replicates]
         out[name] = fit_one(name, i, fields[name][cells],
-                            None if se is None else se[cells])
+                            None if se is None else se[cells], kappa, reps)
     return out
 
 
-def write_rheology(path: Path, fits: dict, source: str) -> Path:
+def write_rheology(path: Path, fits: dict, source: str, steady: bool = True) -> Path:
     """The best fit of each coefficient as a ``[rheology]`` table (TOML), every fit and the
     uncertainties in comments."""
     lines = [f"# laws fitted to the coarse-grained DEM of {source} (fvsolver dem)",
-             "# paste into a case.toml; one standard error of each parameter in the comments",
-             "[rheology]"]
+             "# paste into a case.toml; one standard error of each parameter in the comments"]
+    if not steady:
+        lines.append("# NOT STEADY: the steadiness gate found a drift (fitted with "
+                     "--unsteady-ok); do not use these as a flow's laws")
+    lines.append("[rheology]")
     for name, rows in fits.items():
         best = rows[0]
         table = {"law": best["law"], **best["params"]}
         errs = ", ".join(f"{k} +- {v:.3g}" for k, v in best["errors"].items())
-        lines.append(f"# {name}: {best['law']} over {best['n']} cells ({errs}; chi2 = "
-                     f"{best['chi2']:.4g}, AIC = {best['aic']:.4g})")
+        lines.append(f"# {name}: {best['law']} over {best['n']} cells, "
+                     f"{best['n'] / best['kappa']:.3g} independent ({errs}, "
+                     f"{best['error_method']}; chi2 = {best['chi2']:.4g}, AIC = "
+                     f"{best['aic']:.4g})")
         for other in rows[1:]:
             lines.append(f"#   also {other['law']}: " + ", ".join(
                 f"{k} = {v:.4g}" for k, v in other["params"].items())

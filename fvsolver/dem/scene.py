@@ -17,6 +17,11 @@ mean grains (m_eff = m(d)/2), the half period of the damped oscillator:
 (A 5) as printed has ln(e/pi)^2 in place of (ln e / pi)^2: with Table 1 it gives 1.0e-5 s,
 2.5 times our 4.0e-6 s, and it is what makes the paper's 5e7 dt last 25 s; we keep the
 contact duration, so dt resolves each contact in 20 steps.)
+
+At that step LAMMPS's velocity Verlet returns a lower restitution than (A 3) promises (0.227
+for 0.24, averaged over where the contact starts between two steps): the coefficient given
+to LAMMPS is calibrated (:mod:`fvsolver.dem.contact`) so that the mean pair's restitution is
+the case's e; ``restitution_spread`` gives the extreme pairs'.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fvsolver.dem.contact import calibrate, damping, discrete_restitution
 from fvsolver.errors import InputError
 from fvsolver.io.schema import SCHEMA
 
@@ -55,7 +61,8 @@ class Scene:
     h_max: float  # m, deepest flow (asymptotic surface)
     k_n: float  # N/m
     rigidity: float  # k_n / (P_base d), P_base = phi rho_p g h_max cos(theta)
-    restitution: float
+    restitution: float  # the case's e (the two-grain restitution the run must have)
+    restitution_coeff: float  # what LAMMPS is given so that its steps return e (contact.py)
     friction: float
     tangential_damping: float
     t_R: float  # s
@@ -74,9 +81,17 @@ class Scene:
         return self.rho_p * math.pi / 6 * self.d**3
 
     def gamma_n(self, m_eff: float) -> float:
-        """(A 3)."""
-        ln_e = math.log(self.restitution)
-        return math.sqrt(4 * m_eff * self.k_n / (1 + (math.pi / ln_e) ** 2))
+        """(A 3) with the calibrated coefficient (what LAMMPS computes)."""
+        return damping(self.restitution_coeff, self.k_n, m_eff)
+
+    def restitution_spread(self) -> dict[str, float]:
+        """The phase-mean restitution LAMMPS's steps give for the extreme pairs of the size
+        range (0.8 d with 0.8 d, 1.2 d against the frozen base) and the mean pair."""
+        m = self.mass
+        pairs = {"0.8d-0.8d": 0.5 * 0.8**3 * m, "d-d": 0.5 * m, "d-base": m,
+                 "1.2d-base": 1.2**3 * m}
+        return {k: discrete_restitution(self.restitution_coeff, self.dt, self.k_n, v)
+                for k, v in pairs.items()}
 
     def rigid_statement(self) -> str:
         p_base = self.k_n / (self.rigidity * self.d)
@@ -172,6 +187,7 @@ def build_scene(case) -> Scene:
     ln_e = math.log(dem["restitution"])
     t_r = math.pi * math.sqrt(0.5 * m / k_n * (1 + (ln_e / math.pi) ** 2))
     dt = DT_FACTOR * t_r
+    e_coeff = calibrate(dem["restitution"], dt, k_n, 0.5 * m)
     steps = max(1, int(round(dem["duration_s"] / dt)))
     every = max(1, int(round(dem["output_interval_s"] / dt)))
     length = dem["periodic_length"] * d
@@ -182,7 +198,8 @@ def build_scene(case) -> Scene:
                          file=case.file)
     return Scene(d=d, rho_p=rho_p, phi=phi, g=g, theta=theta, H=H, W=W, U=U,
                  P=phi * rho_p * g * H * math.cos(theta), h_max=h_max, k_n=k_n,
-                 rigidity=rigidity, restitution=dem["restitution"], friction=dem["friction"],
+                 rigidity=rigidity, restitution=dem["restitution"],
+                 restitution_coeff=e_coeff, friction=dem["friction"],
                  tangential_damping=dem["tangential_damping"], t_R=t_r, dt=dt,
                  length=length, steps=steps, dump_every=every, seed=dem["seed"],
                  area=area_m, n_flow=n_flow, asymptotic=asym)

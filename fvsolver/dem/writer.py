@@ -1,5 +1,7 @@
-"""The LAMMPS input of a case's channel: ``data.dem`` (grains), ``in.setup`` (model, fixes,
-dumps), ``in.dem`` (``include in.setup`` + ``run``) and ``run_dem.sh`` (``mpirun -n N``).
+"""The LAMMPS input of a case's channel: ``data.dem`` (grains), ``in.setup`` (the atoms and
+``include in.model``), ``in.model`` (contacts, walls, fixes, load balance, dumps: what a
+resumed run reads after ``read_restart``), ``in.dem`` (``include in.setup`` + ``run``) and
+``run_dem.sh`` (``mpirun -n N``, continuing from the newest restart when there is one).
 
 Frame (the layout :mod:`fvsolver.dem.coarse` reads): x downslope and periodic, y across with
 0 on the channel's centre line (the case's y = 0), z normal to the slope with 0 at the bed's
@@ -88,19 +90,41 @@ def write_inputs(scene: Scene, out: Path, ranks: int, title: str, case_file: str
     with atomic_path(out / "data.dem") as tmp:
         tmp.write_text(data)
     with atomic_path(out / "in.setup") as tmp:
-        tmp.write_text(setup_script(scene, title, case_file, n_base=bx.size))
+        tmp.write_text(setup_script(scene, title, case_file, n_base=bx.size, ranks=ranks))
+    with atomic_path(out / "in.model") as tmp:  # what in.resume reads after read_restart
+        tmp.write_text(model_commands(scene))
     with atomic_path(out / "in.dem") as tmp:
         tmp.write_text(f"# {title}: the whole run (fvsolver dem)\ninclude in.setup\n"
                        f"run {scene.steps}\n")
     command = f"mpirun -n {ranks} lmp -in in.dem -log log.lammps"
     with atomic_path(out / "run_dem.sh") as tmp:
-        tmp.write_text("#!/bin/sh\n# the grain-scale run of " + case_file + " (fvsolver dem)\n"
-                       "# needs lmp and mpirun on PATH (pip install 'fvsolver[dem]' brings "
-                       "both); on a cluster, submit this\n# script with the scheduler's "
-                       "header and as many ranks as cores (about 1000 grains a rank)\n"
-                       'cd "$(dirname "$0")" || exit 1\n' + command + "\n")
+        tmp.write_text(cluster_script(case_file, ranks, scene.steps))
     (out / "run_dem.sh").chmod(0o755)
-    return {"n_base": int(bx.size), "n_flow": int(fx.size), "command": command}
+    grid = rank_grid(scene, ranks)
+    ally, allx = np.concatenate([fy, by]), np.concatenate([fx, bx])
+    return {"n_base": int(bx.size), "n_flow": int(fx.size), "command": command,
+            "processors": list(grid),
+            "balance_efficiency": balance_efficiency(ally, allx, scene.length, grid)}
+
+
+def cluster_script(case_file: str, ranks: int, steps: int) -> str:
+    """run_dem.sh: the run from the start, or, where a restart exists, from the newest
+    one (a resubmission after a wall-time limit continues; nothing is overwritten but
+    the older of restart.a and restart.b)."""
+    return f"""#!/bin/sh
+# the grain-scale run of {case_file} (fvsolver dem)
+# needs lmp and mpirun on PATH (pip install 'fvsolver[dem]' brings both); on a cluster,
+# submit this script with the scheduler's header and as many ranks as cores (about 1000
+# grains a rank). Submitted again, it continues from the newest restart file.
+cd "$(dirname "$0")" || exit 1
+latest=$(ls -t restart.a restart.b restart.stop 2>/dev/null | head -n 1)
+if [ -n "$latest" ]; then
+  printf '# resumed (run_dem.sh)\\nread_restart %s\\ninclude in.model\\nrun %s upto\\n' \\
+    "$latest" {steps} > in.resume
+  exec "${{MPIRUN:-mpirun}}" -n {ranks} "${{LMP:-lmp}}" -in in.resume -log log.resume.lammps
+fi
+exec "${{MPIRUN:-mpirun}}" -n {ranks} "${{LMP:-lmp}}" -in in.dem -log log.lammps
+"""
 
 
 def _data_file(scene: Scene, walls, base, flow) -> str:
@@ -127,40 +151,91 @@ def _data_file(scene: Scene, walls, base, flow) -> str:
     return "\n".join(lines) + "\n"
 
 
-def setup_script(scene: Scene, title: str, case_file: str, n_base: int) -> str:
-    th = scene.theta
+#: the narrowest slab a rank may hold, in d (above the ghost cut-off 1.2 d + 0.3 d skin)
+MIN_SLAB = 2.0
+
+
+def rank_grid(scene: Scene, ranks: int) -> tuple[int, int]:
+    """(P_x, P_y) with P_x P_y = ranks: the fewest cuts along the short periodic x, so the
+    y slabs stay at least MIN_SLAB d wide across the wetted width."""
+    width = (scene.asymptotic.width * scene.W) if scene.asymptotic is not None else 0.0
+    for px in range(1, ranks + 1):
+        if ranks % px:
+            continue
+        py = ranks // px
+        if width / py >= MIN_SLAB * scene.d or px * MIN_SLAB * scene.d > scene.length:
+            return px, py
+    return ranks, 1
+
+
+def balance_efficiency(y: np.ndarray, x: np.ndarray, length: float, grid) -> float:
+    """Mean over max grains per rank when the x cuts are even and the y cuts sit at equal
+    counts (what ``balance shift y`` converges to): the load-balance efficiency."""
+    px, py = grid
+    counts = []
+    edges = np.quantile(y, np.linspace(0, 1, py + 1))
+    edges[0], edges[-1] = -np.inf, np.inf
+    for j in range(py):
+        in_y = (y >= edges[j]) & (y < edges[j + 1])
+        xs = x[in_y]
+        counts.extend(np.histogram(xs, bins=px, range=(0.0, length))[0])
+    counts = np.asarray(counts, float)
+    return float(counts.mean() / counts.max())
+
+
+def header(scene: Scene, title: str, case_file: str, n_base: int) -> str:
+    """The comment block of in.setup and in.resume: what the scene is, in numbers."""
     kt = 2.0 / 7.0 * scene.k_n
     m = scene.mass
-    pair_coeff = (f"pair_coeff * * hooke {scene.k_n!r} {scene.restitution!r} tangential "
-                  f"linear_history {kt!r} {scene.tangential_damping!r} {scene.friction!r} "
-                  "damping coeff_restitution")
+    spread = ", ".join(f"{k} {v:.4f}" for k, v in scene.restitution_spread().items())
     return f"""# {title}
 # fvsolver dem: the grain-scale scene of {case_file} (the paper's Appendix A)
 # {scene.n_flow} flowing grains (type 1), {n_base} frozen base grains (type 2)
 # d = {scene.d!r} m, rho_p = {scene.rho_p!r} kg/m^3, diameters uniform in [0.8 d, 1.2 d]
-# theta = {math.degrees(th):.6g} deg, H = {scene.H!r} m, W = {scene.W!r} m, U = {scene.U!r} m/s
+# theta = {math.degrees(scene.theta):.6g} deg, H = {scene.H!r} m, W = {scene.W!r} m, \
+U = {scene.U!r} m/s
 # k_n = {scene.k_n!r} N/m: {scene.rigid_statement()}
 # k_t = 2/7 k_n = {kt!r} N/m, e = {scene.restitution!r}, mu_p = {scene.friction!r},
 #   gamma_n from e per pair (A 3) (mean pair: {scene.gamma_n(m / 2)!r} kg/s),
 #   gamma_t = {scene.tangential_damping!r} gamma_n
 # t_R = pi sqrt(m_eff/k_n (1 + (ln e/pi)^2)) = {scene.t_R!r} s (the damped contact duration
 #   of two mean grains, m_eff = m(d)/2 = {m / 2!r} kg); dt = 0.05 t_R = {scene.dt!r} s
+# coeff_restitution {scene.restitution_coeff:.6f}: calibrated so that velocity Verlet at this dt
+#   returns e = {scene.restitution!r} for the mean pair (averaged over the contact's onset
+#   phase; fvsolver.dem.contact); the pairs of the size range: {spread}
 # {scene.steps} steps = {scene.steps * scene.dt:.6g} s; a dump every {scene.dump_every} steps
-units si
-atom_style sphere
-atom_modify map array
-boundary p f m
-comm_modify vel yes
-read_data data.dem
-group flow type 1
-group base type 2
+"""
+
+
+def processors_line(scene: Scene, ranks: int) -> str:
+    """Slabs across the channel (and along x); no cut in z, where the flow's depth varies
+    across (granular contact history needs comm_style brick, so no tiled rcb)."""
+    px, py = rank_grid(scene, ranks)
+    return f"processors {px} {py} 1\n"
+
+
+def model_commands(scene: Scene) -> str:
+    """Everything after the atoms exist (read_data or read_restart): contacts, walls, fixes,
+    load balance, output. Shared by in.setup and in.resume so that a resumed run is the
+    same model."""
+    th = scene.theta
+    kt = 2.0 / 7.0 * scene.k_n
+    pair_coeff = (f"pair_coeff * * hooke {scene.k_n!r} {scene.restitution_coeff:.9g} "
+                  f"tangential linear_history {kt!r} {scene.tangential_damping!r} "
+                  f"{scene.friction!r} damping coeff_restitution")
+    return f"""comm_modify vel yes
 pair_style granular
 {pair_coeff}
 neighbor {0.3 * scene.d!r} bin
 neigh_modify delay 0 every 1 check yes exclude type 2 2
+# ranks (processors, before the atoms): y cuts moved to equal grain counts
+balance 1.05 shift y 20 1.01
+fix rebalance all balance {max(1, 20 * scene.dump_every)} 1.05 shift y 20 1.01
 fix frozen base freeze
 fix move flow nve/sphere
 fix weight flow gravity {scene.g!r} vector {math.sin(th)!r} 0.0 {-math.cos(th)!r}
+# grains thrown over the rim are reflected at the box's y faces, never lost
+fix ywalls flow wall/reflect ylo EDGE yhi EDGE
 timestep {scene.dt!r}
 compute s all stress/atom NULL virial
 compute ke flow ke
@@ -170,4 +245,16 @@ thermo_modify lost error
 dump grains all custom {scene.dump_every} {DUMP_DIR}/dump.*.txt {DUMP_COLUMNS}
 dump_modify grains sort id
 restart {scene.dump_every} restart.a restart.b
+"""
+
+
+def setup_script(scene: Scene, title: str, case_file: str, n_base: int, ranks: int = 1) -> str:
+    return header(scene, title, case_file, n_base) + processors_line(scene, ranks) + """units si
+atom_style sphere
+atom_modify map array
+boundary p f m
+read_data data.dem
+group flow type 1
+group base type 2
+include in.model
 """

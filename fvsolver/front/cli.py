@@ -14,6 +14,7 @@ from fvsolver.front.compare import run_compare
 from fvsolver.front.logs import FILE_ONLY, LEVELS, log_file, terminal
 from fvsolver.front.preflight import preflight
 from fvsolver.front.run import run_asymptotic, run_full
+from fvsolver.front.signals import signals_raise
 from fvsolver.io.case import Case, load_case
 from fvsolver.io.lock import output_lock
 from fvsolver.io.toml_writer import dump_toml
@@ -165,9 +166,8 @@ def _dispatch(args) -> int:
         preflight(case, case.method in ("full", "transient"), warn=log.warning)
         return 0
     out = output_dir(case, args.out)
-    previous = _catch_signals()
     try:
-        with output_lock(out, _command(args)), log_file(out / "log.txt"):
+        with signals_raise(), output_lock(out, _command(args)), log_file(out / "log.txt"):
             try:
                 return _solve(args, case, out)
             except SolverError as exc:
@@ -180,32 +180,6 @@ def _dispatch(args) -> int:
         if exc.file is None:
             exc.file = case.file
         raise
-    finally:
-        _restore_signals(previous)
-
-
-def _catch_signals() -> dict:
-    """SIGINT and SIGTERM raise Interrupted (the run saves its state and exits 130 / 143)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return {}
-
-    def handler(signum, frame):
-        raise Interrupted(signum)
-
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        previous[sig] = signal.signal(sig, handler)
-    return previous
-
-
-def _restore_signals(previous: dict) -> None:
-    import signal
-
-    for sig, h in previous.items():
-        signal.signal(sig, h)
 
 
 def _solve(args, case: Case, out) -> int:

@@ -12,6 +12,7 @@ from pathlib import Path
 from fvsolver.errors import InputError
 from fvsolver.front.attributes import case_attributes, output_dir
 from fvsolver.front.logs import log_file
+from fvsolver.front.signals import signals_raise
 from fvsolver.io.atomic import atomic_path
 from fvsolver.io.case import load_case
 from fvsolver.version import __version__
@@ -29,6 +30,8 @@ def add_arguments(p) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--run", action="store_true", help="write the scene and run it "
                    "(lammps Python module; pip install 'fvsolver[dem]')")
+    g.add_argument("--resume", action="store_true",
+                   help="continue a run that stopped from its newest restart file")
     g.add_argument("--script-only", action="store_true",
                    help="write the scene and an mpirun script only (the default)")
     g.add_argument("--coarse-grain", nargs="+", metavar="DUMP",
@@ -37,6 +40,11 @@ def add_arguments(p) -> None:
                    help="MPI ranks of the run and of the script (default 1)")
     p.add_argument("--width", type=float, metavar="D",
                    help="coarse-graining kernel width in grain diameters (default 1)")
+    p.add_argument("--window", type=float, metavar="SECONDS",
+                   help="time window of the block averages (default [dem] window_s, else "
+                        "four autocorrelation times; 0: one window)")
+    p.add_argument("--unsteady-ok", action="store_true",
+                   help="fit laws even where the steadiness gate finds a drift")
 
 
 def main_dem(args) -> int:
@@ -44,6 +52,9 @@ def main_dem(args) -> int:
         raise InputError(f"--ranks {args.ranks}: must be >= 1", key="--ranks")
     if args.width is not None and not args.width > 0:
         raise InputError(f"--width {args.width}: must be > 0", key="--width")
+    if args.window is not None and not args.window >= 0:
+        raise InputError(f"--window {args.window}: must be >= 0 (seconds; 0: one window)",
+                         key="--window")
     from fvsolver.dem.scene import build_scene
 
     case = load_case(args.case_dir, args.overrides)
@@ -57,60 +68,123 @@ def main_dem(args) -> int:
         return _scene(case, scene, out / SCENE_DIR, args)
 
 
+def _write_record(folder: Path, record: dict) -> None:
+    with atomic_path(folder / "dem_run.json") as tmp:
+        tmp.write_text(json.dumps(record, indent=1) + "\n")
+
+
 def _scene(case, scene, folder: Path, args) -> int:
-    from fvsolver.dem.runner import lammps_version, run_scene
+    from fvsolver.dem.runner import DemRunError, lammps_version, latest_restart, run_scene
     from fvsolver.dem.writer import write_inputs
 
-    if args.run:  # refuse before writing anything if lammps cannot load (exit 2)
+    if args.run or args.resume:  # refuse before writing anything if lammps cannot load
         from fvsolver.dem.runner import load_lammps
 
         load_lammps()
-    info = write_inputs(scene, folder, args.ranks, case.title or case.directory.name,
-                        case.file)
-    log.info(f"dem: {info['n_flow']} flowing grains, {info['n_base']} base grains, "
-             f"d = {scene.d:.4g} m, H = {scene.H / scene.d:.4g} d, length "
-             f"{scene.length / scene.d:.4g} d")
-    log.info(f"dem: {scene.rigid_statement()}")
-    log.info(f"dem: t_R = {scene.t_R:.4g} s (damped contact of two mean grains), dt = "
-             f"{scene.dt:.4g} s, {scene.steps} steps ({scene.steps * scene.dt:.4g} s), "
-             f"a dump every {scene.dump_every} steps")
-    log.info(f"wrote {folder}/in.dem, in.setup, data.dem, run_dem.sh ({info['command']})")
-    record = {"fvsolver_version": __version__, "lammps_version": lammps_version(),
-              "invocation": shlex.join(["fvsolver", *sys.argv[1:]]),
-              "script_command": info["command"], "n_flow": info["n_flow"],
-              "n_base": info["n_base"], "dt_s": scene.dt, "t_R_s": scene.t_R,
-              "steps": scene.steps, "dump_every": scene.dump_every, "k_n_N_m": scene.k_n,
-              "rigidity": scene.rigid_statement(), "ran": False}
-    with atomic_path(folder / "dem_run.json") as tmp:  # a run stopped early leaves this one
-        tmp.write_text(json.dumps(dict(record, ran="started" if args.run else False),
-                                  indent=1) + "\n")
-    if args.run:
-        run = run_scene(folder, scene.steps, args.ranks)
-        record.update(ran=True, run_command=run["command"], ranks=run["ranks"],
-                      steps_per_s=run["steps_per_s"],
-                      rate_includes_start_up=run["rate_includes_start_up"],
-                      grain_steps_per_s=run["steps_per_s"] * (info["n_flow"] + info["n_base"]))
-        log.info(f"dem: ran {scene.steps} steps at {run['steps_per_s']:.4g} steps/s "
-                 f"({run['command']}); dumps in {folder}/dump")
-    with atomic_path(folder / "dem_run.json") as tmp:
-        tmp.write_text(json.dumps(record, indent=1) + "\n")
+    if args.resume:
+        record_path = folder / "dem_run.json"
+        if not (folder / "in.model").is_file() or not record_path.is_file():
+            raise InputError(f"{folder} holds no scene written by fvsolver dem (in.model, "
+                             "dem_run.json): nothing to resume; run with --run",
+                             key="--resume")
+        record = json.loads(record_path.read_text())
+        if abs(float(record["dt_s"]) - scene.dt) > 1e-9 * scene.dt:
+            raise InputError(f"the case's time step {scene.dt:.6g} s is not the run's "
+                             f"{float(record['dt_s']):.6g} s: the scene changed since it ran; "
+                             "resume with the case it ran with", key="--resume",
+                             file=case.file)
+        if scene.steps != int(record["steps"]):  # the case's duration: the run's new end
+            log.info(f"dem: the case asks {scene.steps} steps ({scene.steps * scene.dt:.4g} "
+                     f"s), the run {record['steps']}: running to step {scene.steps}")
+            record["steps"] = scene.steps
+        last = latest_restart(folder)
+        log.info(f"dem: resuming {folder} from {last.name if last else 'nothing'}")
+    else:
+        info = write_inputs(scene, folder, args.ranks, case.title or case.directory.name,
+                            case.file)
+        log.info(f"dem: {info['n_flow']} flowing grains, {info['n_base']} base grains, "
+                 f"d = {scene.d:.4g} m, H = {scene.H / scene.d:.4g} d, length "
+                 f"{scene.length / scene.d:.4g} d")
+        log.info(f"dem: {scene.rigid_statement()}")
+        log.info(f"dem: t_R = {scene.t_R:.4g} s (damped contact of two mean grains), dt = "
+                 f"{scene.dt:.4g} s, {scene.steps} steps ({scene.steps * scene.dt:.4g} s), "
+                 f"a dump every {scene.dump_every} steps; coeff_restitution "
+                 f"{scene.restitution_coeff:.4f} gives e = {scene.restitution:g}")
+        log.info(f"dem: {args.ranks} rank(s) as processors {info['processors'][0]} "
+                 f"{info['processors'][1]} 1, load-balance efficiency "
+                 f"{info['balance_efficiency']:.3f} (grains per rank, mean / max)")
+        log.info(f"wrote {folder}/in.dem, in.setup, in.model, data.dem, run_dem.sh "
+                 f"({info['command']})")
+        record = {"fvsolver_version": __version__, "lammps_version": lammps_version(),
+                  "invocation": shlex.join(["fvsolver", *sys.argv[1:]]),
+                  "script_command": info["command"], "n_flow": info["n_flow"],
+                  "n_base": info["n_base"], "dt_s": scene.dt, "t_R_s": scene.t_R,
+                  "steps": scene.steps, "dump_every": scene.dump_every,
+                  "k_n_N_m": scene.k_n, "rigidity": scene.rigid_statement(),
+                  "restitution": scene.restitution,
+                  "coeff_restitution": scene.restitution_coeff,
+                  "restitution_of_pairs": scene.restitution_spread(),
+                  "processors": info["processors"],
+                  "balance_efficiency": info["balance_efficiency"], "ran": False}
+    if not (args.run or args.resume):
+        _write_record(folder, record)
+        log.info(f"wrote {folder / 'dem_run.json'} (LAMMPS {record['lammps_version']})")
+        return 0
+    steps, dt = int(record["steps"]), float(record["dt_s"])
+    n_atoms = int(record["n_flow"]) + int(record["n_base"])
+
+    def progress(step: int) -> None:
+        last = latest_restart(folder)
+        _write_record(folder, dict(record, ran="running", step=step, t_s=step * dt,
+                                   last_restart=last.name if last else None))
+
+    record["ran"] = "running"
+    _write_record(folder, record)
+    try:
+        with signals_raise():
+            run = run_scene(folder, steps, args.ranks, resume=args.resume,
+                            progress=progress, dump_bytes=220 * n_atoms)
+    except DemRunError as exc:
+        _write_record(folder, dict(record, ran="stopped", step=exc.step,
+                                   t_s=exc.step * dt if exc.step >= 0 else None,
+                                   last_restart=exc.restart, stopped_because=str(exc)))
+        raise
+    runs = record.get("runs", []) + [run]
+    record.update(ran=True, step=steps, t_s=steps * dt, runs=runs,
+                  last_restart=(lambda r: r.name if r else None)(latest_restart(folder)),
+                  run_command=run["command"], ranks=run["ranks"],
+                  steps_per_s=run["steps_per_s"],
+                  rate_includes_start_up=run["rate_includes_start_up"],
+                  grain_steps_per_s=run["steps_per_s"] * n_atoms)
+    record.pop("stopped_because", None)
+    _write_record(folder, record)
+    log.info(f"dem: ran to step {steps} at {run['steps_per_s']:.4g} steps/s "
+             f"({run['command']}); dumps in {folder}/dump")
     log.info(f"wrote {folder / 'dem_run.json'} (LAMMPS {record['lammps_version']})")
     return 0
 
 
 def _coarse(case, scene, out: Path, args) -> int:
-    from fvsolver.dem.coarse import read_dumps
+    from fvsolver.dem.coarse import Dumps
     from fvsolver.dem.compare import against_asymptotic
-    from fvsolver.dem.fields import coarse_grain, valid_cells, write_dem_nc
+    from fvsolver.dem.fields import cell_positions, coarse_grain, valid_cells, write_dem_nc
     from fvsolver.dem.laws import fit_laws, write_rheology
+    from fvsolver.dem.runner import DemRunError
 
-    snaps = read_dumps(args.coarse_grain)
+    source = Dumps(args.coarse_grain)
     width = (args.width or 1.0) * scene.d
-    log.info(f"dem: coarse-graining {len(snaps)} snapshots (steps {snaps[0].step} to "
-             f"{snaps[-1].step}), Gaussian kernel of width {width / scene.d:.3g} d")
-    result, attrs = coarse_grain(snaps, scene, case.ny, case.nsigma, width)
+    window = args.window if args.window is not None else case.settings.dem.window_s
+    log.info(f"dem: coarse-graining {len(source.paths)} dump files, Lucy kernel of width "
+             f"{width / scene.d:.3g} d, windows of "
+             + (f"{window:g} s" if window is not None else "four autocorrelation times"))
+    result, attrs = coarse_grain(source, scene, case.ny, case.nsigma, width, window)
+    log.info(f"dem: {attrs['n_snapshots']} snapshots (steps {attrs['first_step']} to "
+             f"{attrs['last_step']}, t = {attrs['t_first_s']:.4g}-{attrs['t_last_s']:.4g} s) "
+             f"in {attrs['n_windows']} windows of {attrs['window_s']:.3g} s; autocorrelation "
+             f"times: kinetic energy {attrs['autocorrelation_time_s_kinetic_energy']:.3g} s, "
+             f"flux {attrs['autocorrelation_time_s_flux']:.3g} s")
     base = case_attributes(case, "dem")
-    base["history"] += f" --coarse-grain ({len(args.coarse_grain)} dump files)"
+    base["history"] += f" --coarse-grain ({len(source.paths)} dump files)"
     base.update(attrs)
     arrays = {**result["fields"], "b": result["grid"]["b"], "s": result["grid"]["s"]}
     cmp = against_asymptotic(case, arrays)
@@ -122,13 +196,24 @@ def _coarse(case, scene, out: Path, args) -> int:
     path = write_dem_nc(out / "dem.nc", result, base)
     log.info(f"wrote {path} (surface ratio fit {attrs['surface_ratio_fit']:.4g}, "
              f"phi_bulk {attrs['phi_bulk']:.4g})")
+    verdict = result["gate"]
+    for row in verdict.rows:
+        log.info(f"dem: steadiness: {row.name} {row.mean:.4g}, drift {row.drift:+.3g} +- "
+                 f"{row.error:.2g} ({row.sigmas:.1f} se)")
+    if not verdict.steady:
+        if not args.unsteady_ok:
+            raise DemRunError(f"not steady: {verdict.reason}; no laws fitted (dem.nc written; "
+                              "--unsteady-ok fits them anyway)", -1, None)
+        log.warning(f"warning: not steady ({verdict.reason}); laws fitted as asked "
+                    "(--unsteady-ok)")
     cells = valid_cells(result, scene, width)
     try:
-        fits = fit_laws(result["fields"], cells)
+        fits = fit_laws(result["fields"], cells, cell_positions(result, scene), width)
     except InputError as exc:
         log.warning(f"warning: no laws fitted: {exc}")
         return 0
-    law_path = write_rheology(out / "rheology-dem.toml", fits, str(path))
+    law_path = write_rheology(out / "rheology-dem.toml", fits, str(path),
+                              steady=verdict.steady)
     for name, rows in fits.items():
         log.info(f"dem: {name} = {rows[0]['law']} {rows[0]['params']}")
     log.info(f"wrote {law_path}")

@@ -107,6 +107,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
         "periodic_length": Spec("float", 20.0, lo=2.0, lo_open=False, doc="in d"),
         "duration_s": Spec("float", 25.0, lo=0.0),
         "output_interval_s": Spec("float", 0.012, lo=0.0),
+        "window_s": Spec("float", lo=0.0, lo_open=False,
+                         doc="time window of the coarse-graining's block averages; default: "
+                             "four autocorrelation times; 0: one window"),
         "seed": Spec("int", 2024, lo=1, lo_open=False, hi=2**31 - 1, hi_open=False),
     },
 }

@@ -141,6 +141,7 @@ class DemTable:
     duration_s: float | None = None
     output_interval_s: float | None = None
     seed: int | None = None
+    window_s: float | None = None
 
 
 #: the settings class of each table, in the order of case.resolved.toml
