@@ -155,15 +155,57 @@ def test_law_fit_recovers_a_jop_law_and_check_accepts_the_table(tmp_path, rng):
         assert abs(jop["params"][k] - v) < 4 * jop["errors"][k], k
     assert fits["N1"][0]["law"] == "constant"
     assert fits["N2"][0]["params"].get("b", 0) < -0.1
-    path = laws.write_rheology(tmp_path / "rheology-dem.toml", fits, "synthetic")
-    case = make_case(tmp_path, "depth_grains = 4.0\n", "fitted")
+    path, _ = laws.write_rheology(tmp_path / "rheology-dem.toml", fits, "synthetic")
+    case = _with_table(tmp_path, path.read_text(), "fitted")
+    assert main(["check", str(case), "--set", "solver.method=asymptotic",
+                 "--set", "flow.theta_deg=25.0"]) == 0
+
+
+def _with_table(tmp_path: Path, toml: str, name: str) -> Path:
+    """The test case with its [rheology] table replaced by the one in ``toml``."""
+    case = make_case(tmp_path, "depth_grains = 4.0\n", name)
     text = (case / "case.toml").read_text()
     head, tail = text.split("[rheology]")
     tail = tail.split("[grid]")[1]
-    table = path.read_text().split("[rheology]")[1]
+    table = toml.split("[rheology]")[1]
     (case / "case.toml").write_text(head + "[rheology]" + table + "[grid]" + tail)
-    assert main(["check", str(case), "--set", "solver.method=asymptotic",
-                 "--set", "flow.theta_deg=25.0"]) == 0
+    return case
+
+
+def test_fitted_table_is_admissible_for_the_full_solver(tmp_path, rng, capsys):
+    """Grains whose mu1 saturates (Jop) while N2 falls linearly: that best fit makes mu1/C
+    fall below tan(theta) at large I, which the full solver refuses. The table written is
+    the admissible set of lowest AIC (here a linear mu1), its price in AIC stated; `check`
+    accepts it for method = "full", refuses the unconstrained best, and the full solver
+    converges with it."""
+    import math
+
+    i = rng.uniform(0.15, 0.7, 300)
+    se = np.full(i.size, 0.004)
+    noise = se * rng.standard_normal((3, i.size))
+    data = {"inertial_number": i, "mu1": 0.40 + 0.30 * i / (0.3 + i) + noise[0],
+            "N1": 0.05 + noise[1], "N2": -0.04 - 0.25 * i + noise[2],
+            "mu1_se": se, "N1_se": se, "N2_se": se}
+    fits = laws.fit_laws(data, np.ones(i.size, bool))
+    assert fits["mu1"][0]["law"] in ("jop", "saturating") and fits["N2"][0]["law"] == "linear"
+    path, choice = laws.write_rheology(tmp_path / "rheology-dem.toml", fits, "synthetic",
+                                       theta=math.radians(29.0), i_range=(0.15, 0.7))
+    text = path.read_text()
+    assert choice["admissible"] is True and choice["delta_aic"] > 0
+    assert choice["rows"]["mu1"]["law"] == "linear" and "refuses" in text
+    assert "extrapolation" in text
+    fitted = _with_table(tmp_path, text, "admissible")
+    full = ["--set", "solver.method=full", "--set", "grid.ny=16", "--set", "grid.nsigma=4"]
+    assert main(["check", str(fitted), *full]) == 0
+    best = {n: {"law": r["law"], **r["params"]} for n, r in choice["best"].items()}
+    from fvsolver.io.toml_writer import toml_value
+
+    table = "[rheology]\n" + "".join(f"{n} = {toml_value(t)}\n" for n, t in best.items())
+    refused = _with_table(tmp_path, table, "best")
+    capsys.readouterr()
+    assert main(["check", str(refused), *full]) == 2
+    assert main(["run", str(fitted), *full, "--out", str(tmp_path / "run"), "--quiet",
+                 "--set", "output.figures=false"]) == 0
 
 
 def test_comparison_of_the_asymptotic_solution_with_itself(tmp_path):

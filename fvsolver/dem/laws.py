@@ -21,6 +21,7 @@ lies wholly inside the flow, with p > 0 (the shallow edges are left out).
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from pathlib import Path
@@ -32,7 +33,8 @@ from fvsolver.dem.kernel import effective_cells
 from fvsolver.errors import InputError
 from fvsolver.io.atomic import atomic_path
 from fvsolver.io.toml_writer import toml_value
-from fvsolver.model.rheology import law_parameters, make_law
+from fvsolver.model.rheology import law_parameters, make_law, make_rheology
+from fvsolver.model.wellposed import admissible
 
 FORMS = {"mu1": ("constant", "linear", "jop", "saturating"),
          "N1": ("constant", "linear", "saturating"),
@@ -140,28 +142,82 @@ def fit_laws(fields: dict, cells: np.ndarray, positions=None, width: float | Non
     return out
 
 
-def write_rheology(path: Path, fits: dict, source: str, steady: bool = True) -> Path:
-    """The best fit of each coefficient as a ``[rheology]`` table (TOML), every fit and the
-    uncertainties in comments."""
+def _table(row: dict) -> dict:
+    return {"law": row["law"], **row["params"]}
+
+
+def choose(fits: dict, theta: float | None) -> dict:
+    """The set of forms to write: the lowest total AIC among the combinations of each
+    coefficient's forms that the full solver accepts (:func:`fvsolver.model.wellposed.
+    admissible`: mu1/C reaches tan(theta) and stays above it up to the cap and beyond),
+    with the unconstrained best and the price (total AIC and chi^2) of the constraint.
+    ``theta`` None: no constraint. ``{"rows": {name: row}, "admissible": bool | None,
+    "best": {name: row}, "delta_aic": float, "delta_chi2": float, "I0": float | None}``."""
+    names = ("mu1", "N1", "N2")
+    combos = sorted(itertools.product(*(fits[n] for n in names)),
+                    key=lambda c: sum(r["aic"] for r in c))
+    best = dict(zip(names, combos[0], strict=True))
+    out = {"rows": best, "best": best, "admissible": None, "delta_aic": 0.0,
+           "delta_chi2": 0.0, "I0": None}
+    if theta is None:
+        return out
+    for combo in combos:
+        rh = make_rheology({n: _table(r) for n, r in zip(names, combo, strict=True)})
+        if admissible(rh, theta):
+            rows = dict(zip(names, combo, strict=True))
+            out.update(rows=rows, admissible=True,
+                       delta_aic=sum(r["aic"] for r in combo) - sum(r["aic"] for r in combos[0]),
+                       delta_chi2=sum(r["chi2"] for r in combo)
+                       - sum(r["chi2"] for r in combos[0]),
+                       I0=rh.steady_inertial_number(theta).I0)
+            return out
+    out["admissible"] = False
+    return out
+
+
+def write_rheology(path: Path, fits: dict, source: str, steady: bool = True,
+                   theta: float | None = None, i_range: tuple[float, float] | None = None
+                   ) -> tuple[Path, dict]:
+    """The chosen fit of each coefficient (:func:`choose`) as a ``[rheology]`` table (TOML),
+    every fit, the uncertainties and the admissibility in comments; returns the path and
+    the choice."""
+    choice = choose(fits, theta)
     lines = [f"# laws fitted to the coarse-grained DEM of {source} (fvsolver dem)",
              "# paste into a case.toml; one standard error of each parameter in the comments"]
     if not steady:
         lines.append("# NOT STEADY: the steadiness gate found a drift (fitted with "
                      "--unsteady-ok); do not use these as a flow's laws")
+    if i_range is not None:
+        lines.append(f"# fitted on I in [{i_range[0]:.3g}, {i_range[1]:.3g}]: the full solver "
+                     "uses each law from I -> 0 to the free surface's I -> infinity, so "
+                     "everything outside that range is extrapolation")
+    if choice["admissible"] is True:
+        best = ", ".join(f"{n} {r['law']}" for n, r in choice["best"].items())
+        lines.append(f"# admissible for method = \"full\" at theta = {math.degrees(theta):.4g} "
+                     f"deg (mu1/C >= tan(theta) from I0 = {choice['I0']:.4g} up): "
+                     + ("the forms of lowest AIC" if choice["delta_aic"] == 0 else
+                        f"the lowest AIC among admissible sets, {choice['delta_aic']:+.3g} "
+                        f"AIC and {choice['delta_chi2']:+.3g} chi^2 against the unconstrained "
+                        f"best ({best}), which the full solver refuses"))
+    elif choice["admissible"] is False:
+        lines.append("# NOT ADMISSIBLE for method = \"full\": no combination of the fitted "
+                     "forms keeps mu1/C >= tan(theta) over every I (fvsolver check says "
+                     "why); the asymptotic solution can still use them")
     lines.append("[rheology]")
     for name, rows in fits.items():
-        best = rows[0]
-        table = {"law": best["law"], **best["params"]}
-        errs = ", ".join(f"{k} +- {v:.3g}" for k, v in best["errors"].items())
-        lines.append(f"# {name}: {best['law']} over {best['n']} cells, "
-                     f"{best['n'] / best['kappa']:.3g} independent ({errs}, "
-                     f"{best['error_method']}; chi2 = {best['chi2']:.4g}, AIC = "
-                     f"{best['aic']:.4g})")
-        for other in rows[1:]:
+        chosen = choice["rows"][name]
+        errs = ", ".join(f"{k} +- {v:.3g}" for k, v in chosen["errors"].items())
+        lines.append(f"# {name}: {chosen['law']} over {chosen['n']} cells, "
+                     f"{chosen['n'] / chosen['kappa']:.3g} independent ({errs}, "
+                     f"{chosen['error_method']}; chi2 = {chosen['chi2']:.4g}, AIC = "
+                     f"{chosen['aic']:.4g})")
+        for other in rows:
+            if other is chosen:
+                continue
             lines.append(f"#   also {other['law']}: " + ", ".join(
                 f"{k} = {v:.4g}" for k, v in other["params"].items())
                 + f" (AIC = {other['aic']:.4g})")
-        lines.append(f"{name} = {toml_value(table)}")
+        lines.append(f"{name} = {toml_value(_table(chosen))}")
     with atomic_path(path) as tmp:
         tmp.write_text("\n".join(lines) + "\n")
-    return path
+    return path, choice

@@ -212,9 +212,18 @@ def _coarse(case, scene, out: Path, args) -> int:
     except InputError as exc:
         log.warning(f"warning: no laws fitted: {exc}")
         return 0
-    law_path = write_rheology(out / "rheology-dem.toml", fits, str(path),
-                              steady=verdict.steady)
-    for name, rows in fits.items():
-        log.info(f"dem: {name} = {rows[0]['law']} {rows[0]['params']}")
+    i_used = result["fields"]["inertial_number"][cells]
+    law_path, choice = write_rheology(out / "rheology-dem.toml", fits, str(path),
+                                      steady=verdict.steady, theta=case.theta,
+                                      i_range=(float(i_used.min()), float(i_used.max())))
+    for name, row in choice["rows"].items():
+        log.info(f"dem: {name} = {row['law']} {row['params']}")
+    if choice["admissible"] is False:
+        log.warning("warning: no combination of the fitted forms is admissible for method = "
+                    "\"full\" (mu1/C must stay >= tan(theta) over every I); the table "
+                    "says so")
+    elif choice["delta_aic"] > 0:
+        log.info(f"dem: the admissible set costs {choice['delta_aic']:+.3g} AIC against the "
+                 "unconstrained best")
     log.info(f"wrote {law_path}")
     return 0
