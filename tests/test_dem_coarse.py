@@ -262,7 +262,8 @@ def test_coarse_grain_refuses_laws_from_a_decelerating_run(tmp_path, capsys):
     assert not (out / "rheology-dem.toml").exists()
     assert main(["dem", str(folder), "--out", str(out), "--coarse-grain", *map(str, paths),
                  "--window", str(2 * sc.dump_every * sc.dt), "--unsteady-ok"]) == 0
-    assert "NOT STEADY" in (out / "rheology-dem.toml").read_text()
+    table = (out / "rheology-dem.toml").read_text()
+    assert "NOT STEADY" in table and "jackknife over 8 windows" in table
 
 
 def test_coarse_graining_streams_the_dumps(tmp_path):
@@ -275,3 +276,26 @@ def test_coarse_graining_streams_the_dumps(tmp_path):
     b, _ = fields.coarse_grain(coarse.read_dumps(paths), sc, 8, 4)
     for name in ("phi", "u", "p", "N2"):
         assert np.array_equal(a["fields"][name], b["fields"][name]), name
+
+
+def test_secondary_flow_bands_and_their_sense():
+    """Two cells going down on the axis: w < 0 at the centre, v odd, outwards near the bed
+    and inwards near the surface; the sense is read only beyond two standard errors."""
+    from fvsolver.dem import secondary
+
+    ny, ns = 24, 8
+    xi = (np.arange(ny) + 0.5) / ny
+    sigma = (np.arange(ns) + 0.5) / ns
+    y = xi - 0.5
+    v = 1e-3 * np.sin(2 * np.pi * y)[None, :] * np.cos(np.pi * sigma)[:, None]
+    w = -1e-3 * np.cos(np.pi * y)[None, :] * np.sin(np.pi * sigma)[:, None]
+    b = secondary.bands(v, w, xi, sigma)
+    assert b["centre_w"] < 0 and b["v_odd_bed"] > 0 and b["v_odd_surface"] < 0
+    series = {k: val + 1e-5 * np.random.default_rng(1).standard_normal(6)
+              for k, val in b.items()}
+    assert secondary.sense(secondary.summary(series)) == "downwelling"
+    flipped = {k: -val for k, val in series.items()}
+    assert secondary.sense(secondary.summary(flipped)) == "upwelling"
+    noisy = {k: val + 1e-2 * np.random.default_rng(2).standard_normal(6)
+             for k, val in b.items()}
+    assert secondary.sense(secondary.summary(noisy)) == "unresolved"

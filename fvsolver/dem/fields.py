@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import binary_erosion
 
-from fvsolver.dem import kernel, steady
+from fvsolver.dem import kernel, secondary, steady
 from fvsolver.dem.coarse import equivalent_depth, scalars, snapshot_fields
 from fvsolver.dem.scene import Scene
 from fvsolver.errors import InputError
@@ -77,7 +77,7 @@ def _register_names() -> None:
     for name in WINDOWED:
         register(Variable(name + "_window", f"{name} in each time window", files="dem",
                           dims=("t", "sigma", "xi")))
-    for name, long in SCENE.items():
+    for name, long in (*SCENE.items(), *secondary.NAMES.items()):
         register(Variable(name, long, files="dem", dims=("t",)))
     register(Variable("t", "time t / (H/U) at the window's centre", files="dem", dims=("t",),
                       comment="from the first snapshot coarse-grained; H/U in seconds is "
@@ -249,6 +249,8 @@ def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None
     centres = np.array([t_rel[idx == j].mean() for j in range(nw)])
     bounds = np.array([[t_rel[idx == j].min(), t_rel[idx == j].max()] for j in range(nw)])
     verdict = steady.gate(centres, scene_rows)
+    flows = secondary.per_window(fields, (np.arange(ny) + 0.5) / ny, sigma)
+    flow_stats = secondary.summary(flows)
     ch = scene.asymptotic.channel
     attrs = {
         "kernel": kernel.NAME, "kernel_width_m": w, "kernel_width_d": w / scene.d,
@@ -270,6 +272,9 @@ def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None
         "steady": int(verdict.steady), "steadiness": verdict.reason,
         "steadiness_drifts": verdict.summary() or "none",
         "steadiness_gate_sigma": steady.GATE_SIGMA,
+        **{f"{k}_mean": v[0] for k, v in flow_stats.items()},
+        **{f"{k}_se": v[1] if np.isfinite(v[1]) else -1.0 for k, v in flow_stats.items()},
+        "secondary_sense": secondary.sense(flow_stats),
         **{f"autocorrelation_time_s_{k}": v for k, v in tau.items()},
         "H_m": scene.H, "W_m": scene.W, "U_m_s": scene.U, "P_Pa": scene.P,
         "grain_diameter_m": scene.d, "particle_density_kg_m3": scene.rho_p,
@@ -278,7 +283,7 @@ def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None
     grid = {"y": y / scene.W, "sigma": sigma, "b": b / scene.H + ch.b_bottom,
             "s": s / scene.H + ch.b_bottom, "z_m": z}
     windows = {"t": centres / t_scale, "t_bounds": bounds / t_scale,
-               "n_snapshots_window": counts.astype(float), **scene_rows}
+               "n_snapshots_window": counts.astype(float), **scene_rows, **flows}
     return {"grid": grid, "fields": fields, "windows": windows, "gate": verdict,
             "tau": tau, "replicates": replicates}, attrs
 
@@ -321,7 +326,7 @@ def write_dem_nc(path: Path, result: dict, attrs: dict) -> Path:
         v[:] = win["t"]
         # CF 7.1: a bounds variable carries no units or names of its own (t's apply)
         ds.createVariable("t_bounds", "f8", ("t", "nv"))[:] = win["t_bounds"]
-        for name in ("n_snapshots_window", *SCENE):
+        for name in ("n_snapshots_window", *SCENE, *secondary.NAMES):
             if name in win:
                 netcdf.define(ds, netcdf.describe(name))[:] = win[name]
         for name, arr in windowed.items():

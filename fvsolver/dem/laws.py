@@ -107,10 +107,13 @@ def _jackknife(name: str, p, replicates):
     """Jackknife standard errors of the parameters, or None if a replicate fit fails."""
     values = []
     for ij, yj in replicates:
+        ok = np.isfinite(ij) & np.isfinite(yj)  # a cell whose p <= 0 without one window
+        if ok.sum() <= len(p):
+            return None
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", OptimizeWarning)
-                pj, _ = curve_fit(_model(name), ij, yj, p0=p, maxfev=20000)
+                pj, _ = curve_fit(_model(name), ij[ok], yj[ok], p0=p, maxfev=20000)
         except (RuntimeError, ValueError):
             return None
         values.append(pj)

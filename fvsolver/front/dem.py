@@ -208,7 +208,8 @@ def _coarse(case, scene, out: Path, args) -> int:
                     "(--unsteady-ok)")
     cells = valid_cells(result, scene, width)
     try:
-        fits = fit_laws(result["fields"], cells, cell_positions(result, scene), width)
+        fits = fit_laws(result["fields"], cells, cell_positions(result, scene), width,
+                        result["replicates"])
     except InputError as exc:
         log.warning(f"warning: no laws fitted: {exc}")
         return 0
