@@ -40,6 +40,8 @@ def steady_dumps(folder: Path, t_from: float, dt: float) -> list[Path]:
 def fit(paths, scene, case, width, window, form="constant"):
     result, attrs = coarse_grain(Dumps(paths), scene, case.ny, case.nsigma, width, window)
     cells = valid_cells(result, scene, width)
+    if cells.sum() < 3:  # no cell whose kernel fits in the flow at this width
+        return result, attrs, cells, {}
     fits = fit_laws(result["fields"], cells, cell_positions(result, scene), width,
                     result["replicates"])
     out = {}
@@ -73,17 +75,23 @@ def width_table(paths, scene, case, widths, window) -> list[str]:
     for w in widths:
         result, attrs, cells, out = fit(paths, scene, case, w * scene.d, window)
         runs.append((w, result, cells, out))
-    common = np.logical_and.reduce([r[2] for r in runs])
-    lines = [f"Cells every width uses: {int(common.sum())}.", "",
+    used = [r for r in runs if r[2].sum() >= 3]
+    common = np.logical_and.reduce([r[2] for r in used])
+    skipped = [f"{r[0]:g} d" for r in runs if r[2].sum() < 3]
+    lines = [f"Cells every width with cells uses: {int(common.sum())}"
+             + (f"; no cell fits the kernel of {', '.join(skipped)}" if skipped else "")
+             + ".", "",
              "| w / d | phi | u / U | p / P | I | mu1 | N1 | N2 | best mu1 law (all its cells) |",
              "|---|---|---|---|---|---|---|---|---|"]
-    for w, result, _cells, out in runs:
+    for w, result, _cells, out in used:
         f = result["fields"]
         row = [f"{w:g}"]
         for name in ("phi", "u", "p", "inertial_number", "mu1", "N1", "N2"):
-            vals, se = f[name][common], f[name + "_se"][common]
-            mean = float(np.mean(vals)) if vals.size else float("nan")
-            err = float(np.sqrt(np.sum(se**2)) / max(vals.size, 1))
+            # the mean over the common cells, its error from the windows' scatter of that
+            # mean (the cells correlate: their own errors do not add up independently)
+            per_window = f[name + "_window"][:, common].mean(axis=1)
+            mean = float(np.mean(f[name][common]))
+            err = float(np.std(per_window, ddof=1) / np.sqrt(per_window.size))
             row.append(f"{mean:.4f} +- {err:.4f}")
         best = out.get("mu1", (None, None, None))[2]
         params = {k: round(v, 4) for k, v in best["params"].items()} if best else {}
@@ -109,7 +117,8 @@ def main(argv=None) -> int:
     text = [f"{len(paths)} dumps from t = {args.t_from:g} s; window "
             + (f"{args.window:g} s" if args.window else "automatic"), "",
             f"Disjoint groups ({args.groups}):", ""]
-    text += groups_table(paths, scene, case, args.groups, args.window)
+    if args.groups > 1:
+        text += groups_table(paths, scene, case, args.groups, args.window)
     text += ["", "Kernel widths:", ""]
     text += width_table(paths, scene, case, [float(w) for w in args.widths.split(",")],
                         args.window)

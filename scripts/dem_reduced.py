@@ -117,19 +117,33 @@ def main(argv=None) -> int:
 
 def figure(data: dict, path: Path) -> Path:
     """The coarse-grained fields on the section (the paper's figure 5 and 6a, c, e, g)."""
+    import numpy as np
+
     from fvsolver.figures.plots import pyplot
 
     plt = pyplot()
     y = data["y"][None, :] * (0 * data["sigma"][:, None] + 1)
     z = data["z"]
-    names = ("phi", "u", "v", "w", "p", "inertial_number", "mu1", "N1", "N2")
+    names = {"phi": "phi", "u": "u / U", "v": "v / U", "w": "w / U",
+             "p": "p / (rho g H cos theta)", "inertial_number": "I", "mu1": "mu1",
+             "N1": "N1", "N2": "N2"}
     fig, axes = plt.subplots(3, 3, figsize=(12, 7), sharex=True, sharey=True)
-    for ax, name in zip(axes.ravel(), names):
-        im = ax.pcolormesh(y, z, data[name], shading="nearest")
-        ax.plot(data["y"], data["s"], "r-", lw=1)
-        ax.plot(data["y"], data["b"], color="brown", lw=1)
-        ax.set_title(name)
+    for ax, (name, label) in zip(axes.ravel(), names.items(), strict=True):
+        diverging = name in ("v", "w")
+        lim = float(np.max(np.abs(data[name]))) if diverging else None
+        im = ax.pcolormesh(y, z, data[name], shading="nearest",
+                           cmap="RdBu_r" if diverging else None,
+                           vmin=-lim if diverging else None, vmax=lim)
+        ax.plot(data["y"], data["s"], "r-", lw=1, label="surface")
+        ax.plot(data["y"], data["b"], color="brown", lw=1, label="base")
+        se = data.get(name + "_se")
+        typical = f", median se {np.median(se):.2g}" if se is not None else ""
+        ax.set_title(f"{label}{typical}", fontsize=9)
         fig.colorbar(im, ax=ax)
+    for ax in axes[-1]:
+        ax.set_xlabel("y / W")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("z / H")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
