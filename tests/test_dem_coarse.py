@@ -276,6 +276,9 @@ def test_coarse_graining_streams_the_dumps(tmp_path):
     b, _ = fields.coarse_grain(coarse.read_dumps(paths), sc, 8, 4)
     for name in ("phi", "u", "p", "N2"):
         assert np.array_equal(a["fields"][name], b["fields"][name]), name
+    # --from: the dumps whose step (in the name) times dt is at least the time given
+    late = coarse.Dumps(paths, t_from=3 * sc.dump_every * sc.dt, dt=sc.dt)
+    assert [s.step for s in late] == [k * sc.dump_every for k in range(3, 6)]
 
 
 def test_secondary_flow_bands_and_their_sense():

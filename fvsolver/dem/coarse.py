@@ -48,13 +48,17 @@ class Dumps:
     ordered by step, read one file at a time each time they are iterated: what the
     coarse-graining keeps is per-window sums, never the grains of every snapshot."""
 
-    def __init__(self, paths):
+    def __init__(self, paths, t_from: float | None = None, dt: float | None = None):
         self.paths = [Path(p) for p in paths]
-        if not self.paths:
-            raise InputError("no dump given", key="--coarse-grain")
         for path in self.paths:
             if not path.is_file():
                 raise InputError("no such dump file", file=str(path))
+        if t_from is not None:  # by the step in the name (dump.<step>.txt), before reading
+            self.paths = [p for p in self.paths
+                          if _step_of_name(p)[0] < 0 or _step_of_name(p)[0] * dt >= t_from]
+        if not self.paths:
+            raise InputError("no dump given" + (f" from t = {t_from:g} s" if t_from else ""),
+                             key="--coarse-grain")
         self.paths.sort(key=_step_of_name)
 
     def __iter__(self):

@@ -43,6 +43,9 @@ def add_arguments(p) -> None:
     p.add_argument("--window", type=float, metavar="SECONDS",
                    help="time window of the block averages (default [dem] window_s, else "
                         "four autocorrelation times; 0: one window)")
+    p.add_argument("--from", dest="t_from", type=float, metavar="SECONDS",
+                   help="coarse-grain only the dumps from this time on (the steady part; "
+                        "the step in each dump's name times the case's dt)")
     p.add_argument("--unsteady-ok", action="store_true",
                    help="fit laws even where the steadiness gate finds a drift")
 
@@ -171,7 +174,7 @@ def _coarse(case, scene, out: Path, args) -> int:
     from fvsolver.dem.laws import fit_laws, write_rheology
     from fvsolver.dem.runner import DemRunError
 
-    source = Dumps(args.coarse_grain)
+    source = Dumps(args.coarse_grain, t_from=args.t_from, dt=scene.dt)
     width = (args.width or 1.0) * scene.d
     window = args.window if args.window is not None else case.settings.dem.window_s
     log.info(f"dem: coarse-graining {len(source.paths)} dump files, Lucy kernel of width "
