@@ -16,23 +16,11 @@ from fvsolver.front.cli import main
 from fvsolver.io import netcdf
 from fvsolver.io.case import load_case
 
-CASE = """title = "dem coarse-graining test"
-[channel]
-shape = "parabola"
-[flow]
-theta_deg = 29.0
-epsilon = 0.3
-[rheology]
-mu1 = { law = "jop", mu_s = 0.382, mu_2 = 0.643, I_0 = 0.279 }
-N1 = { law = "constant", value = 0.1 }
-N2 = { law = "constant", value = -0.1 }
-[grid]
-ny = {ny}
-nsigma = {nsigma}
-[dem]
-depth_grains = 12.0
-periodic_length = {length}
-"""
+from .test_dem import CASE as DEM_CASE
+
+#: the grain-scale tests' case (tests/test_dem.py), 12 d deep, grid and length to be set
+CASE = (DEM_CASE.replace("ny = 24\nnsigma = 12", "ny = {ny}\nnsigma = {nsigma}")
+        + "depth_grains = 12.0\nperiodic_length = {length}\n")
 
 
 def _scene(tmp_path: Path, ny=24, nsigma=12, length=10.0, name="case"):
