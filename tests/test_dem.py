@@ -487,3 +487,66 @@ def test_killed_run_is_one_line_exit_3_and_resumes(tmp_path):
     assert record["step"] == stopped + 300
     assert record["runs"][-1]["resumed_from"] == "restart.stop"
     assert record["runs"][-1]["first_step"] == stopped
+
+
+def test_compare_runs_the_model_at_the_grains_state(tmp_path):
+    """`fvsolver dem --compare`: a dem.nc that holds the full model's own solution with the
+    grains' laws (written in the case's velocity units, as the coarse-graining writes them)
+    comes back from the model at its area and Froude number with nothing to tell them
+    apart: DEM - full vanishes to the solver's tolerance, DEM - asymptotic does not; the
+    file passes the CF-1.11 checker."""
+    import math
+
+    from fvsolver.front.dem import model_settings
+    from fvsolver.model.rheology import make_rheology
+
+    case_dir = make_case(tmp_path)
+    case = load_case(case_dir)
+    sc = build_scene(case)
+    table = {"mu1": {"law": "linear", "a": 0.38, "b": 0.49},
+             "N1": {"law": "constant", "value": -0.076},
+             "N2": {"law": "constant", "value": -0.086}}
+    i_fit = make_rheology(table).characteristic_inertial_number(case.theta)
+    froude = i_fit * sc.H / sc.d * math.sqrt(sc.phi)
+    from fvsolver.io.toml_writer import toml_value
+
+    laws = [a for k, v in table.items() for a in ("--set", f"rheology.{k}={toml_value(v)}")]
+    model_out = tmp_path / "model"
+    grid = ["--set", "grid.ny=8", "--set", "grid.nsigma=4", "--set", "grid.clustering=0"]
+    assert main(["run", str(case_dir), "--out", str(model_out), "--quiet", *laws, *grid,
+                 "--set", "solver.control='area'", "--set", "solver.area=1.0",
+                 "--set", f"flow.froude={froude!r}", "--set", "solver.tolerance=1e-11",
+                 "--set", "output.figures=false"]) == 0
+    sol, attrs = netcdf.read(model_out / "solution.nc")
+    to_case = i_fit / case.I_char  # model velocities -> the case's U
+    out = tmp_path / "out"
+    out.mkdir()
+    fields_case = {k: sol[k] * (to_case if k in "uvw" else 1.0) for k in "uvwp"}
+    netcdf.write_fields(out / "dem.nc", sol["y"], sol["sigma"], sol["b"], sol["s"],
+                        fields_case, {"width": attrs["width"], "y_left": attrs["y_left"],
+                                      "y_right": attrs["y_right"], "n_snapshots": 1})
+    (out / "rheology-dem.toml").write_text("[rheology]\n" + "".join(
+        f"{k} = {toml_value(v)}\n" for k, v in table.items()))
+    dem, dem_attrs = netcdf.read(out / "dem.nc")
+    sets, scale = model_settings(case, sc, dem, dem_attrs, table)
+    assert scale == pytest.approx(1 / to_case, rel=1e-12)
+    area = float(next(s for s in sets if s.startswith("solver.area=")).split("=")[1])
+    assert area == pytest.approx(1.0, rel=1e-3)  # dem.nc's s and b give the area back
+    assert main(["dem", str(case_dir), "--out", str(out), "--compare", "--quiet",
+                 "--set", "solver.tolerance=1e-11", "--set", "output.figures=false"]) == 0
+    diff, dattrs = netcdf.read(out / "dem-compare" / "dem_difference.nc")
+    for k in "uvwp":
+        size = np.max(np.abs(sol[k]))
+        assert np.max(np.abs(diff[f"{k}_dem_minus_full"])) < 1e-2 * size, k
+    assert dattrs["rms_relative_difference_u_dem_full"] < 1e-3
+    assert dattrs["rms_relative_difference_u_dem_asymptotic"] > 1e-2
+    assert dattrs["centre_w_dem"] == pytest.approx(dattrs["centre_w_full"], rel=1e-2)
+    cc = pytest.importorskip("compliance_checker.runner")
+    suite = cc.CheckSuite()
+    suite.load_all_available_checkers()
+    groups, errors = suite.run_all(suite.load_dataset(str(out / "dem-compare" /
+                                                          "dem_difference.nc")),
+                                   ["cf:1.11"], skip_checks=[])["cf:1.11"]
+    failed = [(r.weight, r.name, r.msgs) for r in groups
+              if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
+    assert not errors and failed == [], failed

@@ -30,17 +30,23 @@ def against_asymptotic(case, dem: dict, rheology=None) -> dict[str, float]:
     return out
 
 
-def write_dem_differences(dem_path, path, grid, full_fields: dict, asym, attrs: dict):
+def write_dem_differences(dem_path, path, grid, full_fields: dict, asym, attrs: dict,
+                          velocity_scale: float = 1.0):
     """``fvsolver compare`` with a ``dem.nc`` beside: DEM minus full and DEM minus
     asymptotic at equal (xi, sigma), on the DEM's grid (``dem_difference.nc``); None (and a
-    warning) when the grids differ."""
+    warning) when the grids differ. ``velocity_scale`` turns dem.nc's velocities into the
+    model's units (its U follows its law's I_char: U(case) / U(model)). The secondary flow
+    of each (fvsolver.dem.secondary) goes into the attributes, with the DEM's errors."""
     import logging
 
+    from fvsolver.dem import secondary
     from fvsolver.io import netcdf
     from fvsolver.io.variables import COMPARED, Variable, describe, register
 
     log = logging.getLogger("fvsolver")
     dem, dattrs = netcdf.read(dem_path)
+    for k in ("u", "v", "w"):
+        dem[k] = dem[k] * velocity_scale
     if dem["u"].shape != full_fields["u"].shape:
         log.warning(f"warning: {dem_path} is on a {dem['u'].shape} (sigma, xi) grid, the "
                     f"solution on {full_fields['u'].shape}: no DEM comparison")
@@ -60,6 +66,21 @@ def write_dem_differences(dem_path, path, grid, full_fields: dict, asym, attrs: 
             if norm > 0:
                 out[f"rms_relative_difference_{k}_dem_{ref_name}"] = float(
                     np.sqrt(np.mean(d**2))) / norm
+    xi_full = grid.xi if grid.xi is not None else xi
+    for label, v, w, x in (("dem", dem["v"], dem["w"], xi), ("full", full_fields["v"],
+                                                             full_fields["w"], xi_full),
+                           ("asymptotic", fa["v"], fa["w"], xi)):
+        bands = secondary.bands(v, w, x, grid.sigma)
+        se = {k: float(dattrs.get(f"{k}_se", -1.0)) * velocity_scale
+              if label == "dem" else 0.0 for k in bands}
+        for k, val in bands.items():
+            out[f"{k}_{label}"] = val
+            if label == "dem":
+                out[f"{k}_{label}_se"] = se[k]
+        stats = {k: (val, se[k] if se[k] > 0 else 0.0) for k, val in bands.items()}
+        out[f"secondary_sense_{label}"] = secondary.sense(stats) if label != "dem" or \
+            min(se.values()) > 0 else "unknown (no errors in dem.nc)"
+    out["dem_velocity_scale"] = velocity_scale
     out["dem_surface_ratio_fit"] = float(np.polyfit(dem["b"], dem["s"], 1)[0])
     out["dem_width"] = float(dattrs.get("width", np.nan))
     out["dem_n_snapshots"] = int(dattrs.get("n_snapshots", 0))

@@ -33,8 +33,11 @@ def differences(sol_grid, full_fields, asym: Asymptotic) -> tuple[dict, dict]:
     return diff, scalars
 
 
-def run_compare(case: Case, out: Path, figures: bool | None = None) -> None:
-    """Both solvers, then ``difference.nc`` (full - asymptotic at equal xi, sigma)."""
+def run_compare(case: Case, out: Path, figures: bool | None = None,
+                dem_velocity_scale: float = 1.0) -> None:
+    """Both solvers, then ``difference.nc`` (full - asymptotic at equal xi, sigma); with a
+    ``dem.nc`` in ``out``, ``dem_difference.nc`` too (its velocities times
+    ``dem_velocity_scale`` are in the model's units)."""
     case.require_admissible()  # refused before any output (run_full warns in "warn" mode)
     asym = run_asymptotic(case, out, figures)
     sol = run_full(case, out, figures=figures)
@@ -67,6 +70,6 @@ def run_compare(case: Case, out: Path, figures: bool | None = None) -> None:
         from fvsolver.dem.compare import write_dem_differences
 
         dem = write_dem_differences(out / "dem.nc", out / "dem_difference.nc", grid,
-                                    grid_fields, asym, attrs)
+                                    grid_fields, asym, attrs, dem_velocity_scale)
         if dem is not None:
             log.info(f"wrote {dem}")

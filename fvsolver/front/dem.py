@@ -5,9 +5,13 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import shlex
+import shutil
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from fvsolver.errors import InputError
 from fvsolver.front.attributes import case_attributes, output_dir
@@ -36,6 +40,10 @@ def add_arguments(p) -> None:
                    help="write the scene and an mpirun script only (the default)")
     g.add_argument("--coarse-grain", nargs="+", metavar="DUMP",
                    help="coarse-grain these LAMMPS text dumps into dem.nc and fit laws")
+    g.add_argument("--compare", action="store_true",
+                   help="the full and the asymptotic solutions with the laws fitted to the "
+                        "grains (OUT/rheology-dem.toml) at the DEM's area and Froude number, "
+                        "against OUT/dem.nc: OUT/dem-compare/dem_difference.nc")
     p.add_argument("--ranks", type=int, default=1, metavar="N",
                    help="MPI ranks of the run and of the script (default 1)")
     p.add_argument("--width", type=float, metavar="D",
@@ -68,6 +76,8 @@ def main_dem(args) -> int:
         log.info("fvsolver %s dem %s", __version__, case.file)
         if args.coarse_grain:
             return _coarse(case, scene, out, args)
+        if args.compare:
+            return _compare(case, scene, out, args)
         return _scene(case, scene, out / SCENE_DIR, args)
 
 
@@ -230,4 +240,56 @@ def _coarse(case, scene, out: Path, args) -> int:
         log.info(f"dem: the admissible set costs {choice['delta_aic']:+.3g} AIC against the "
                  "unconstrained best")
     log.info(f"wrote {law_path}")
+    return 0
+
+
+def model_settings(case, scene, dem: dict, dem_attrs: dict, table: dict) -> tuple[list, float]:
+    """The ``--set`` overrides that put the case at the grains' state (their laws, the
+    cross-section area of dem.nc, the Froude number Fr = I_char (H/d) sqrt(phi) that the
+    fitted law's I_char gives, dem.nc's grid on uniform columns) and the factor that turns
+    dem.nc's velocities (units of the case's U) into the model's."""
+    from fvsolver.io.toml_writer import toml_value
+    from fvsolver.model.rheology import make_rheology
+
+    fitted = make_rheology(table)
+    i_fit = fitted.characteristic_inertial_number(case.theta)
+    froude = i_fit * scene.H / scene.d * math.sqrt(scene.phi)
+    ns, ny = dem["u"].shape
+    area = float(np.sum(dem["s"] - dem["b"]) * float(dem_attrs["width"]) / ny)
+    sets = [f"rheology.{k}={toml_value(v)}" for k, v in table.items()]
+    sets += ["solver.control='area'", f"solver.area={area!r}", f"flow.froude={froude!r}",
+             f"grid.ny={ny}", f"grid.nsigma={ns}", "grid.clustering=0"]
+    return sets, case.I_char / i_fit
+
+
+def _compare(case, scene, out: Path, args) -> int:
+    import tomllib
+
+    from fvsolver.front.compare import run_compare
+    from fvsolver.io import netcdf
+
+    paths = {"dem.nc": out / "dem.nc", "rheology-dem.toml": out / "rheology-dem.toml"}
+    for name, path in paths.items():
+        if not path.is_file():
+            raise InputError(f"no {name} in {out}: run fvsolver dem --coarse-grain first",
+                             key="--compare", file=str(path))
+    try:
+        table = tomllib.loads(paths["rheology-dem.toml"].read_text())["rheology"]
+    except (tomllib.TOMLDecodeError, KeyError) as exc:
+        raise InputError(f"not a [rheology] table ({exc})", key="--compare",
+                         file=str(paths["rheology-dem.toml"])) from None
+    dem, dem_attrs = netcdf.read(paths["dem.nc"])
+    sets, scale = model_settings(case, scene, dem, dem_attrs, table)
+    model = load_case(args.case_dir, [*args.overrides, *sets])
+    folder = out / "dem-compare"
+    folder.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(paths["dem.nc"], folder / "dem.nc")
+    log.info("dem: the model at the grains' state: " + " ".join(f"--set {s}" for s in sets))
+    run_compare(model, folder, dem_velocity_scale=scale)
+    _, attrs = netcdf.read(folder / "dem_difference.nc")
+    for name in ("dem", "full", "asymptotic"):
+        log.info(f"dem: secondary flow, {name}: " + ", ".join(
+            f"{k} {attrs[f'{k}_{name}']:+.3g}" for k in ("centre_w", "v_odd_bed",
+                                                          "v_odd_surface"))
+            + f" ({attrs[f'secondary_sense_{name}']})")
     return 0
