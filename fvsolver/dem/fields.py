@@ -184,14 +184,8 @@ def _dimensionless(f: dict, scene: Scene) -> dict:
     return out
 
 
-def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None = None,
-                 window: float | None = None) -> tuple[dict, dict]:
-    """(arrays, attributes) of dem.nc from the snapshots of ``source`` (re-iterable: a list,
-    or :class:`~fvsolver.dem.coarse.Dumps`); ``width`` (m) defaults to one mean grain
-    diameter, ``window`` (s) to four autocorrelation times of the kinetic energy and the
-    flux (at least four snapshot intervals; 0: one window of every snapshot)."""
-    w = scene.d if width is None else width
-    pb, yfine, steps, times, hs, rows = _first_pass(source, scene, w)
+def _choose_window(window, times: np.ndarray, rows: list[dict]):
+    """(window length or None, autocorrelation times) from the option and the series."""
     interval = float(np.median(np.diff(times))) if times.size > 1 else 0.0
     tau = {name: steady.autocorrelation_time([r.get(name, np.nan) for r in rows], interval)
            for name in ("kinetic_energy", "flux")}
@@ -204,15 +198,12 @@ def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None
             and times.size >= 16:  # (fewer snapshots estimate tau too poorly)
         log.warning(f"warning: windows of {window:.3g} s are shorter than two "
                     f"autocorrelation times ({tau_max:.3g} s): their errors are too small")
-    h = hs.mean(axis=0)
-    yl, yr = contact_lines(yfine, h, 0.5 * scene.d)
-    y = yl + (np.arange(ny) + 0.5) * (yr - yl) / ny
-    sigma = (np.arange(nsigma) + 0.5) / nsigma
-    b = bed(scene, y)
-    s = b + np.interp(y, yfine, h)
-    z = b[None, :] + sigma[:, None] * (s - b)[None, :]
-    pts = np.column_stack([np.broadcast_to(y, z.shape).ravel(), z.ravel()])
-    idx, nw = steady.window_index(times, window)
+    return window, tau
+
+
+def _window_means(source, idx, nw: int, pts, w: float, scene: Scene):
+    """The mean primary fields of each window (second pass over the dumps), the number of
+    snapshots of each, and whether the dumps carried the per-atom stress."""
     sums = [{k: np.zeros(pts.shape[0]) for k in PRIMARY} for _ in range(nw)]
     counts = np.zeros(nw, int)
     has_stress = True
@@ -224,25 +215,60 @@ def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None
         for name in PRIMARY:
             sums[idx[k]][name] += f[name]
         counts[idx[k]] += 1
-    means = [{k: v / counts[j] for k, v in sums[j].items()} for j in range(nw)]
+    return [{k: v / counts[j] for k, v in sums[j].items()} for j in range(nw)], counts, \
+        has_stress
+
+
+def _fields(means: list[dict], scene: Scene, shape) -> dict:
+    """dem.nc's fields from the window means: the mean (derived from the mean primaries),
+    ``_se`` from the windows' scatter, ``_window`` per window; dimensionless."""
+    nw = len(means)
     per = [_derive(m, scene) for m in means]
     total = _derive({k: np.mean([m[k] for m in means], axis=0) for k in PRIMARY}, scene)
-    fields = {k: v.reshape(nsigma, ny) for k, v in total.items()}
+    fields = {k: v.reshape(shape) for k, v in total.items()}
     for name in FIELDS:
-        stack = np.array([p[name] for p in per]).reshape(nw, nsigma, ny)
+        stack = np.array([p[name] for p in per]).reshape(nw, *shape)
         if nw > 1:
             fields[name + "_se"] = np.nanstd(stack, axis=0, ddof=1) / np.sqrt(nw)
         if name in WINDOWED:
             fields[name + "_window"] = stack
-    fields = _dimensionless(fields, scene)
-    replicates = None
-    if nw >= steady.MIN_WINDOWS:  # leave-one-window-out fields, for the laws' errors
-        stacked = {k: np.array([m[k] for m in means]) for k in PRIMARY}
-        replicates = []
-        for j in range(nw):
-            rest = {k: (v.sum(axis=0) - v[j]) / (nw - 1) for k, v in stacked.items()}
-            d = _derive(rest, scene)
-            replicates.append({k: d[k].reshape(nsigma, ny) for k in JACKKNIFED})
+    return _dimensionless(fields, scene)
+
+
+def _replicates(means: list[dict], scene: Scene, shape):
+    """The leave-one-window-out fields the laws are fitted to (jackknife), or None."""
+    nw = len(means)
+    if nw < steady.MIN_WINDOWS:
+        return None
+    stacked = {k: np.array([m[k] for m in means]) for k in PRIMARY}
+    out = []
+    for j in range(nw):
+        rest = {k: (v.sum(axis=0) - v[j]) / (nw - 1) for k, v in stacked.items()}
+        d = _derive(rest, scene)
+        out.append({k: d[k].reshape(shape) for k in JACKKNIFED})
+    return out
+
+
+def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None = None,
+                 window: float | None = None) -> tuple[dict, dict]:
+    """(arrays, attributes) of dem.nc from the snapshots of ``source`` (re-iterable: a list,
+    or :class:`~fvsolver.dem.coarse.Dumps`); ``width`` (m) defaults to one mean grain
+    diameter, ``window`` (s) to four autocorrelation times of the kinetic energy and the
+    flux (at least four snapshot intervals; 0: one window of every snapshot)."""
+    w = scene.d if width is None else width
+    pb, yfine, steps, times, hs, rows = _first_pass(source, scene, w)
+    window, tau = _choose_window(window, times, rows)
+    h = hs.mean(axis=0)
+    yl, yr = contact_lines(yfine, h, 0.5 * scene.d)
+    y = yl + (np.arange(ny) + 0.5) * (yr - yl) / ny
+    sigma = (np.arange(nsigma) + 0.5) / nsigma
+    b = bed(scene, y)
+    s = b + np.interp(y, yfine, h)
+    z = b[None, :] + sigma[:, None] * (s - b)[None, :]
+    pts = np.column_stack([np.broadcast_to(y, z.shape).ravel(), z.ravel()])
+    idx, nw = steady.window_index(times, window)
+    means, counts, has_stress = _window_means(source, idx, nw, pts, w, scene)
+    fields = _fields(means, scene, (nsigma, ny))
     scene_rows = _scene_table(scene, idx, nw, rows, hs, yfine, pb)
     t_scale = scene.H / scene.U
     t_rel = times - times[0]
@@ -285,7 +311,7 @@ def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None
     windows = {"t": centres / t_scale, "t_bounds": bounds / t_scale,
                "n_snapshots_window": counts.astype(float), **scene_rows, **flows}
     return {"grid": grid, "fields": fields, "windows": windows, "gate": verdict,
-            "tau": tau, "replicates": replicates}, attrs
+            "tau": tau, "replicates": _replicates(means, scene, (nsigma, ny))}, attrs
 
 
 def _scene_table(scene: Scene, idx, nw: int, rows: list[dict], hs, yfine, pb) -> dict:

@@ -86,63 +86,81 @@ def _write_record(folder: Path, record: dict) -> None:
         tmp.write_text(json.dumps(record, indent=1) + "\n")
 
 
-def _scene(case, scene, folder: Path, args) -> int:
-    from fvsolver.dem.runner import DemRunError, lammps_version, latest_restart, run_scene
+def _resumed_record(case, scene, folder: Path) -> dict:
+    """dem_run.json of the run to resume, its last step the case's (exit 2 if the folder
+    holds no scene or the case's time step is not the run's)."""
+    from fvsolver.dem.runner import latest_restart
+
+    record_path = folder / "dem_run.json"
+    if not (folder / "in.model").is_file() or not record_path.is_file():
+        raise InputError(f"{folder} holds no scene written by fvsolver dem (in.model, "
+                         "dem_run.json): nothing to resume; run with --run", key="--resume")
+    record = json.loads(record_path.read_text())
+    if abs(float(record["dt_s"]) - scene.dt) > 1e-9 * scene.dt:
+        raise InputError(f"the case's time step {scene.dt:.6g} s is not the run's "
+                         f"{float(record['dt_s']):.6g} s: the scene changed since it ran; "
+                         "resume with the case it ran with", key="--resume", file=case.file)
+    if scene.steps != int(record["steps"]):  # the case's duration: the run's new end
+        log.info(f"dem: the case asks {scene.steps} steps ({scene.steps * scene.dt:.4g} "
+                 f"s), the run {record['steps']}: running to step {scene.steps}")
+        record["steps"] = scene.steps
+    last = latest_restart(folder)
+    log.info(f"dem: resuming {folder} from {last.name if last else 'nothing'}")
+    return record
+
+
+def _new_record(case, scene, folder: Path, args) -> dict:
+    """Write the scene's files; return its dem_run.json record."""
+    from fvsolver.dem.runner import lammps_version
     from fvsolver.dem.writer import write_inputs
 
+    info = write_inputs(scene, folder, args.ranks, case.title or case.directory.name,
+                        case.file)
+    log.info(f"dem: {info['n_flow']} flowing grains, {info['n_base']} base grains, "
+             f"d = {scene.d:.4g} m, H = {scene.H / scene.d:.4g} d, length "
+             f"{scene.length / scene.d:.4g} d")
+    log.info(f"dem: {scene.rigid_statement()}")
+    log.info(f"dem: t_R = {scene.t_R:.4g} s (damped contact of two mean grains), dt = "
+             f"{scene.dt:.4g} s, {scene.steps} steps ({scene.steps * scene.dt:.4g} s), "
+             f"a dump every {scene.dump_every} steps; coeff_restitution "
+             f"{scene.restitution_coeff:.4f} gives e = {scene.restitution:g}")
+    log.info(f"dem: {args.ranks} rank(s) as processors {info['processors'][0]} "
+             f"{info['processors'][1]} 1, load-balance efficiency "
+             f"{info['balance_efficiency']:.3f} (grains per rank, mean / max)")
+    log.info(f"wrote {folder}/in.dem, in.setup, in.model, data.dem, run_dem.sh "
+             f"({info['command']})")
+    return {"fvsolver_version": __version__, "lammps_version": lammps_version(),
+            "invocation": shlex.join(["fvsolver", *sys.argv[1:]]),
+            "script_command": info["command"], "n_flow": info["n_flow"],
+            "n_base": info["n_base"], "dt_s": scene.dt, "t_R_s": scene.t_R,
+            "steps": scene.steps, "dump_every": scene.dump_every, "k_n_N_m": scene.k_n,
+            "rigidity": scene.rigid_statement(), "restitution": scene.restitution,
+            "coeff_restitution": scene.restitution_coeff,
+            "restitution_of_pairs": scene.restitution_spread(),
+            "processors": info["processors"],
+            "balance_efficiency": info["balance_efficiency"], "ran": False}
+
+
+def _scene(case, scene, folder: Path, args) -> int:
     if args.run or args.resume:  # refuse before writing anything if lammps cannot load
         from fvsolver.dem.runner import load_lammps
 
         load_lammps()
     if args.resume:
-        record_path = folder / "dem_run.json"
-        if not (folder / "in.model").is_file() or not record_path.is_file():
-            raise InputError(f"{folder} holds no scene written by fvsolver dem (in.model, "
-                             "dem_run.json): nothing to resume; run with --run",
-                             key="--resume")
-        record = json.loads(record_path.read_text())
-        if abs(float(record["dt_s"]) - scene.dt) > 1e-9 * scene.dt:
-            raise InputError(f"the case's time step {scene.dt:.6g} s is not the run's "
-                             f"{float(record['dt_s']):.6g} s: the scene changed since it ran; "
-                             "resume with the case it ran with", key="--resume",
-                             file=case.file)
-        if scene.steps != int(record["steps"]):  # the case's duration: the run's new end
-            log.info(f"dem: the case asks {scene.steps} steps ({scene.steps * scene.dt:.4g} "
-                     f"s), the run {record['steps']}: running to step {scene.steps}")
-            record["steps"] = scene.steps
-        last = latest_restart(folder)
-        log.info(f"dem: resuming {folder} from {last.name if last else 'nothing'}")
+        record = _resumed_record(case, scene, folder)
     else:
-        info = write_inputs(scene, folder, args.ranks, case.title or case.directory.name,
-                            case.file)
-        log.info(f"dem: {info['n_flow']} flowing grains, {info['n_base']} base grains, "
-                 f"d = {scene.d:.4g} m, H = {scene.H / scene.d:.4g} d, length "
-                 f"{scene.length / scene.d:.4g} d")
-        log.info(f"dem: {scene.rigid_statement()}")
-        log.info(f"dem: t_R = {scene.t_R:.4g} s (damped contact of two mean grains), dt = "
-                 f"{scene.dt:.4g} s, {scene.steps} steps ({scene.steps * scene.dt:.4g} s), "
-                 f"a dump every {scene.dump_every} steps; coeff_restitution "
-                 f"{scene.restitution_coeff:.4f} gives e = {scene.restitution:g}")
-        log.info(f"dem: {args.ranks} rank(s) as processors {info['processors'][0]} "
-                 f"{info['processors'][1]} 1, load-balance efficiency "
-                 f"{info['balance_efficiency']:.3f} (grains per rank, mean / max)")
-        log.info(f"wrote {folder}/in.dem, in.setup, in.model, data.dem, run_dem.sh "
-                 f"({info['command']})")
-        record = {"fvsolver_version": __version__, "lammps_version": lammps_version(),
-                  "invocation": shlex.join(["fvsolver", *sys.argv[1:]]),
-                  "script_command": info["command"], "n_flow": info["n_flow"],
-                  "n_base": info["n_base"], "dt_s": scene.dt, "t_R_s": scene.t_R,
-                  "steps": scene.steps, "dump_every": scene.dump_every,
-                  "k_n_N_m": scene.k_n, "rigidity": scene.rigid_statement(),
-                  "restitution": scene.restitution,
-                  "coeff_restitution": scene.restitution_coeff,
-                  "restitution_of_pairs": scene.restitution_spread(),
-                  "processors": info["processors"],
-                  "balance_efficiency": info["balance_efficiency"], "ran": False}
+        record = _new_record(case, scene, folder, args)
     if not (args.run or args.resume):
         _write_record(folder, record)
         log.info(f"wrote {folder / 'dem_run.json'} (LAMMPS {record['lammps_version']})")
         return 0
+    return _run(folder, record, args)
+
+
+def _run(folder: Path, record: dict, args) -> int:
+    """Run (or resume) the scene to ``record["steps"]``, the record kept up to date."""
+    from fvsolver.dem.runner import DemRunError, latest_restart, run_scene
+
     steps, dt = int(record["steps"]), float(record["dt_s"])
     n_atoms = int(record["n_flow"]) + int(record["n_base"])
 
@@ -162,11 +180,10 @@ def _scene(case, scene, folder: Path, args) -> int:
                                    t_s=exc.step * dt if exc.step >= 0 else None,
                                    last_restart=exc.restart, stopped_because=str(exc)))
         raise
-    runs = record.get("runs", []) + [run]
-    record.update(ran=True, step=steps, t_s=steps * dt, runs=runs,
-                  last_restart=(lambda r: r.name if r else None)(latest_restart(folder)),
-                  run_command=run["command"], ranks=run["ranks"],
-                  steps_per_s=run["steps_per_s"],
+    last = latest_restart(folder)
+    record.update(ran=True, step=steps, t_s=steps * dt, runs=record.get("runs", []) + [run],
+                  last_restart=last.name if last else None, run_command=run["command"],
+                  ranks=run["ranks"], steps_per_s=run["steps_per_s"],
                   rate_includes_start_up=run["rate_includes_start_up"],
                   grain_steps_per_s=run["steps_per_s"] * n_atoms)
     record.pop("stopped_because", None)
