@@ -11,8 +11,6 @@ import shutil
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from fvsolver.errors import InputError
 from fvsolver.front.attributes import case_attributes, output_dir
 from fvsolver.front.logs import log_file
@@ -265,6 +263,8 @@ def model_settings(case, scene, dem: dict, dem_attrs: dict, table: dict) -> tupl
     cross-section area of dem.nc, the Froude number Fr = I_char (H/d) sqrt(phi) that the
     fitted law's I_char gives, dem.nc's grid on uniform columns) and the factor that turns
     dem.nc's velocities (units of the case's U) into the model's."""
+    import numpy as np
+
     from fvsolver.io.toml_writer import toml_value
     from fvsolver.model.rheology import make_rheology
 
