@@ -533,7 +533,8 @@ def test_compare_runs_the_model_at_the_grains_state(tmp_path):
     area = float(next(s for s in sets if s.startswith("solver.area=")).split("=")[1])
     assert area == pytest.approx(1.0, rel=1e-3)  # dem.nc's s and b give the area back
     assert main(["dem", str(case_dir), "--out", str(out), "--compare", "--quiet",
-                 "--set", "solver.tolerance=1e-11", "--set", "output.figures=false"]) == 0
+                 "--set", "solver.tolerance=1e-11", "--set", "output.figures=true"]) == 0
+    assert (out / "dem-compare" / "figures" / "dem_comparison.png").stat().st_size > 10_000
     diff, dattrs = netcdf.read(out / "dem-compare" / "dem_difference.nc")
     for k in "uvwp":
         size = np.max(np.abs(sol[k]))

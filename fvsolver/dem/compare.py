@@ -85,7 +85,9 @@ def write_dem_differences(dem_path, path, grid, full_fields: dict, asym, attrs: 
     out["dem_width"] = float(dattrs.get("width", np.nan))
     out["dem_n_snapshots"] = int(dattrs.get("n_snapshots", 0))
     out["comment"] = ("DEM (dem.nc) minus the full and the asymptotic solutions at equal "
-                      "(xi, sigma), on the DEM's own grid")
+                      "(xi, sigma), on the DEM's own grid; the asymptotic solution closes its "
+                      "own fill by the flux (4.34), so under area control it is not at the "
+                      "DEM's state: compare its sense, not its size")
     for k, v in out.items():
         if k.startswith("rms_relative_difference_") and "_dem_" in k:
             log.info(f"compare: {k} = {v:.4g}")

@@ -304,6 +304,21 @@ def _compare(case, scene, out: Path, args) -> int:
     log.info("dem: the model at the grains' state: " + " ".join(f"--set {s}" for s in sets))
     run_compare(model, folder, dem_velocity_scale=scale)
     _, attrs = netcdf.read(folder / "dem_difference.nc")
+    if model.settings.output.figures:
+        from fvsolver.figures.dem import comparison
+
+        for k in ("u", "v", "w"):  # into the model's units
+            dem[k] = dem[k] * scale
+            if k + "_se" in dem:
+                dem[k + "_se"] = dem[k + "_se"] * scale
+        full, _ = netcdf.read(folder / "solution.nc")
+        asym, _ = netcdf.read(folder / "asymptotic.nc")
+        path = comparison([("DEM", dem, True), ("full, the grains' laws", full, True),
+                           ("asymptotic (flux 1: its own fill)", asym, False)],
+                          folder / "figures" / "dem_comparison.png",
+                          f"{case.title or case.directory.name}: the grains and the model with "
+                          "their laws (velocities in the model's U)")
+        log.info(f"wrote {path}")
     for name in ("dem", "full", "asymptotic"):
         log.info(f"dem: secondary flow, {name}: " + ", ".join(
             f"{k} {attrs[f'{k}_{name}']:+.3g}" for k in ("centre_w", "v_odd_bed",

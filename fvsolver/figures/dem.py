@@ -1,0 +1,56 @@
+"""The grains against the model (``fvsolver dem --compare``), in the manner of the paper's
+figures 5 and 6: u, v and w of the DEM, the full and the asymptotic solution side by side,
+each on its own section with its surface and base, one colour scale per column set by the
+rows marked ``scale`` (the DEM and the full solution: the asymptotic one, at its own fill,
+may saturate it); where the DEM's value is within two of its standard errors of zero, a dot
+marks the cell (the DEM's errors made visible)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from fvsolver.figures import plots as plotting
+
+LABELS = {"u": "u / U", "v": "v / U", "w": "w / U"}
+
+
+def comparison(rows: list[tuple[str, dict, bool]], path: Path, scale_note: str = "") -> Path:
+    """``rows``: (title, arrays of a file: y, z, b, s, u, v, w and, for the DEM, u_se ...,
+    whether the row sets the colour scale) top to bottom; velocities in one set of units."""
+    plt = plotting.pyplot()
+    fig, axes = plt.subplots(len(rows), 3, figsize=(13, 2.6 * len(rows) + 0.6),
+                             sharex=True, sharey=True, squeeze=False)
+    for col, name in enumerate(("u", "v", "w")):
+        values = np.concatenate([np.ravel(r[name]) for _, r, scales in rows if scales])
+        if name == "u":
+            norm = dict(vmin=0.0, vmax=float(np.max(values)), cmap="viridis")
+        else:
+            lim = float(np.max(np.abs(values))) or 1.0
+            norm = dict(vmin=-lim, vmax=lim, cmap="RdBu_r")
+        for row, (title, r, _) in enumerate(rows):
+            ax = axes[row, col]
+            y = np.broadcast_to(r["y"], r["z"].shape)
+            im = ax.pcolormesh(y, r["z"], r[name], shading="nearest", **norm)
+            ax.plot(r["y"], r["s"], **plotting.SURFACE)
+            ax.plot(r["y"], r["b"], **plotting.BASE)
+            se = r.get(name + "_se")
+            if se is not None:
+                weak = np.abs(r[name]) < 2 * se
+                ax.plot(y[weak], r["z"][weak], "k.", ms=1.5)
+                title_extra = f" (median se {np.median(se):.1g}; dots: |value| < 2 se)"
+            else:
+                title_extra = ""
+            ax.set_title(f"{title}: {LABELS[name]}{title_extra}", fontsize=8)
+            if row == len(rows) - 1:
+                ax.set_xlabel("y / W")
+            if col == 0:
+                ax.set_ylabel("z / H")
+        fig.colorbar(im, ax=axes[:, col], shrink=0.8, pad=0.02, extend="both")
+    if scale_note:
+        fig.suptitle(scale_note, fontsize=9)
+    return plotting.save(fig, path)
+
+
+__all__ = ["comparison"]
