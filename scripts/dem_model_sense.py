@@ -17,18 +17,15 @@ shown for their sign only.
 from __future__ import annotations
 
 import argparse
-import math
 import tomllib
 from pathlib import Path
 
-import numpy as np
-
 from fvsolver.dem import secondary
+from fvsolver.dem.scene import build_scene
 from fvsolver.front.cli import main as fvsolver
+from fvsolver.front.dem import model_settings
 from fvsolver.io import netcdf
 from fvsolver.io.case import load_case
-from fvsolver.io.toml_writer import toml_value
-from fvsolver.model.rheology import make_rheology
 
 
 def dem_numbers(out: Path) -> tuple[dict, dict, dict]:
@@ -50,19 +47,19 @@ def main(argv=None) -> int:
     case = load_case(args.case_dir)
     data, attrs, dem = dem_numbers(out)
     table = tomllib.loads((out / "rheology-dem.toml").read_text())["rheology"]
-    fitted = make_rheology(table)
-    i_fit = fitted.characteristic_inertial_number(case.theta)
-    ratio = i_fit / case.I_char  # model units -> the DEM's (the case's U)
-    h_over_d = case.settings.dem.depth_grains
-    fr = i_fit * h_over_d * math.sqrt(case.settings.dem.volume_fraction or 0.55)
-    dy = (attrs["y_right"] - attrs["y_left"]) / data["y"].size
-    area = float(np.sum(data["s"] - data["b"]) * dy)
+    # the grains' state as `fvsolver dem --compare` puts the model there, on this grid
+    sets, to_model = model_settings(case, build_scene(case), data, attrs, table)
+    ratio = 1.0 / to_model  # model units -> the DEM's (the case's U)
+    i_fit = case.I_char / to_model
+    fr = float(next(v for v in sets if v.startswith("flow.froude=")).split("=")[1])
+    area = float(next(v for v in sets if v.startswith("solver.area=")).split("=")[1])
     ny, ns = args.grid.split("x")
-    base = ["--quiet", "--set", "output.figures=false", "--set", "solver.control='area'",
-            "--set", f"solver.area={area!r}", "--set", f"grid.ny={ny}",
-            "--set", f"grid.nsigma={ns}", "--set", "grid.clustering=0"]
-    for name, law in table.items():
-        base += ["--set", f"rheology.{name}={toml_value(law)}"]
+    base = ["--quiet", "--set", "output.figures=false"]
+    for item in sets:
+        if not item.startswith(("grid.", "flow.froude=")):
+            base += ["--set", item]
+    base += ["--set", f"grid.ny={ny}", "--set", f"grid.nsigma={ns}",
+             "--set", "grid.clustering=0"]
     print(f"DEM: eps {case.epsilon:g}, area {area:.4f} (H W), width {attrs['width']:.4f}, "
           f"surface ratio fit {attrs['surface_ratio_fit']:.4f}; fitted I_char {i_fit:.4f}, "
           f"Fr {fr:.4f}")

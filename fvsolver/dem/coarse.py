@@ -129,13 +129,19 @@ def _parse(text: str, path: Path) -> list[Snapshot]:
     return out
 
 
+def flowing(columns: dict) -> np.ndarray:
+    """The flowing grains (type 1) of a snapshot's columns; every grain without a type."""
+    c = columns
+    return c["type"] == 1 if "type" in c else np.ones(c["x"].size, bool)
+
+
 def snapshot_fields(snap: Snapshot, points: np.ndarray, width: float, rho_p: float) -> dict:
     """phi, rho, u, v, w, their y- and z-gradients (``u_y``, ``u_z``, ...: the exact
     derivatives of the coarse-grained fields), the contact stress (``cxx`` ... ``cyz``), the
     kinetic stress (``kxx`` ... ``kyz``) and their sum (``sxx`` ... ``syz``), in Pa, tension
     positive, at ``points`` (y, z), for one snapshot."""
     c = snap.columns
-    flow = c["type"] == 1 if "type" in c else np.ones(c["x"].size, bool)
+    flow = flowing(c)
     centres = np.column_stack([c["y"], c["z"]])
     n = points.shape[0]
     row, col, wgt, gy_all, gz_all = kernel.weights(points, centres, width, snap.lx)
@@ -178,7 +184,7 @@ def equivalent_depth(snap: Snapshot, y: np.ndarray, width: float, phi_bulk: floa
     """h(y) = (flow-grain volume per unit area of the column at y) / phi_bulk, smoothed in
     y with the 1-D Lucy kernel of the same width (metres)."""
     c = snap.columns
-    flow = c["type"] == 1 if "type" in c else np.ones(c["x"].size, bool)
+    flow = flowing(c)
     vol = 4.0 / 3.0 * math.pi * c["radius"][flow] ** 3
     row, col, wgt = kernel.weights_1d(np.asarray(y, float), c["y"][flow], width, snap.lx)
     return np.bincount(row, vol[col] * wgt, np.size(y)) / phi_bulk
@@ -190,7 +196,7 @@ def scalars(snap: Snapshot, rho_p: float) -> dict[str, float]:
     ratio sum s_xz / sum s_zz (the basal friction the flow exerts, where the dumps have the
     stress)."""
     c = snap.columns
-    flow = c["type"] == 1 if "type" in c else np.ones(c["x"].size, bool)
+    flow = flowing(c)
     vol = 4.0 / 3.0 * math.pi * c["radius"][flow] ** 3
     v2 = c["vx"][flow] ** 2 + c["vy"][flow] ** 2 + c["vz"][flow] ** 2
     out = {"kinetic_energy": float(0.5 * np.sum(vol * v2) / np.sum(vol)),

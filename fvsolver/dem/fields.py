@@ -29,7 +29,7 @@ import numpy as np
 from scipy.ndimage import binary_erosion
 
 from fvsolver.dem import kernel, secondary, steady
-from fvsolver.dem.coarse import equivalent_depth, scalars, snapshot_fields
+from fvsolver.dem.coarse import equivalent_depth, flowing, scalars, snapshot_fields
 from fvsolver.dem.scene import Scene
 from fvsolver.errors import InputError
 from fvsolver.io import netcdf
@@ -98,7 +98,7 @@ def phi_bulk(snaps, scene: Scene, width: float) -> float:
     """The median phi of the flow's interior: where phi exceeds half its maximum, less a
     band two kernel widths wide along the boundaries of that region."""
     c = snaps[0].columns
-    flow = c["type"] == 1 if "type" in c else np.ones(c["x"].size, bool)
+    flow = flowing(c)
     ys = np.arange(c["y"][flow].min(), c["y"][flow].max(), width)
     zs = np.arange(c["z"][flow].min(), c["z"][flow].max(), width)
     yy, zz = np.meshgrid(ys, zs)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fvsolver.dem.contact import calibrate, damping, discrete_restitution
+from fvsolver.dem.contact import calibrate, contact_time, damping, discrete_restitution
 from fvsolver.errors import InputError
 from fvsolver.io.schema import SCHEMA
 
@@ -184,8 +184,7 @@ def build_scene(case) -> Scene:
         rigidity = dem["rigidity"]
         k_n = rigidity * p_base * d
     m = rho_p * math.pi / 6 * d**3
-    ln_e = math.log(dem["restitution"])
-    t_r = math.pi * math.sqrt(0.5 * m / k_n * (1 + (ln_e / math.pi) ** 2))
+    t_r = contact_time(dem["restitution"], k_n, 0.5 * m)
     dt = DT_FACTOR * t_r
     e_coeff = calibrate(dem["restitution"], dt, k_n, 0.5 * m)
     steps = max(1, int(round(dem["duration_s"] / dt)))
