@@ -40,7 +40,9 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-METHODS = ("full", "asymptotic", "compare")
+#: None (the case's own [solver] method, as `fvsolver run`), a method of the registry
+#: (fvsolver.front.methods: "full", "transient", "asymptotic"), or "compare"
+METHODS = (None, "full", "transient", "asymptotic", "compare")
 
 
 def _section_index_class():
@@ -153,11 +155,14 @@ def diff(a: str | Path, b: str | Path, rtol: float = 1e-6, atol: float = 0.0,
     return diff_files(a, b, rtol, atol, variables, ignore, tolerances, missing_ok)
 
 
-def solve(case: Case, method: str = "full", out: str | Path | None = None):
+def solve(case: Case, method: str | None = None, out: str | Path | None = None):
     """Solve ``case`` and return the solution as an :class:`xarray.Dataset`.
 
-    ``method``: ``"full"`` (the full solver: ``solution.nc``), ``"asymptotic"`` (section 4:
-    ``asymptotic.nc``) or ``"compare"`` (both and their difference: a :class:`Comparison`).
+    ``method``: None (the case's ``[solver] method``, exactly as ``fvsolver run``: the same
+    files), ``"full"`` (the full solver: ``solution.nc``), ``"transient"`` (in time:
+    ``transient.nc``), ``"asymptotic"`` (section 4: ``asymptotic.nc``) or ``"compare"`` (both
+    and their difference: a :class:`Comparison`). Every method but "compare" writes
+    ``asymptotic.nc`` too.
     ``out``: a folder that keeps the files, or None (a temporary one, no figures).
     Raises :class:`fvsolver.errors.InputError` (invalid input, laws the full problem cannot
     carry) or :class:`fvsolver.errors.SolverError` (no steady state; the last good state is
@@ -201,24 +206,20 @@ def _out_text(out) -> str:
 
 
 def _solve(case: Case, method: str, out: Path, figures: bool | None):
+    from fvsolver.front import methods
     from fvsolver.front.attributes import write_resolved
     from fvsolver.front.compare import run_compare
     from fvsolver.front.logs import log_file
     from fvsolver.front.preflight import preflight
-    from fvsolver.front.run import run_asymptotic, run_full
     from fvsolver.io.lock import output_lock
 
     with output_lock(out, f"fvsolver.solve(case, {method!r}, out={str(out)!r})"), \
             log_file(out / "log.txt"):
         write_resolved(case, out)
-        if method == "asymptotic":
-            run_asymptotic(case, out, figures)
-            return open_dataset(out / "asymptotic.nc")
-        if method == "full":  # what `fvsolver run` writes: asymptotic.nc too
-            preflight(case, True, warn=log.warning)  # refusals, as on the command line
-            run_asymptotic(case, out, figures)
-            run_full(case, out, figures=figures)
-            return open_dataset(out / "solution.nc")
+        if method != "compare":  # what `fvsolver run` writes, through the same registry
+            chosen = methods.of(case) if method is None else methods.REGISTRY[method]
+            preflight(case, chosen.full, warn=log.warning)  # refusals, as on the command line
+            return open_dataset(methods.run(case, out, chosen, figures=figures))
         run_compare(case, out, figures)
         return Comparison(*(open_dataset(out / name) for name in
                             ("solution.nc", "asymptotic.nc", "difference.nc")))

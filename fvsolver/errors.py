@@ -84,3 +84,16 @@ class Interrupted(BaseException):
 
     def __str__(self) -> str:
         return self.message or f"interrupted by {self.name}"
+
+
+class WallTimeExpired(Interrupted):
+    """``[solver] max_wall_time_s`` reached, wherever the run is (SIGALRM,
+    :func:`fvsolver.front.signals.wall_clock_limit`): the state is saved as on SIGTERM, and
+    the exit code is the solver's (3)."""
+
+    def __init__(self, limit_s: float):
+        import signal
+
+        super().__init__(signal.SIGALRM)
+        self.name = f"the wall-time limit (solver.max_wall_time_s = {limit_s:g} s)"
+        self.exit_code = EXIT_SOLVER

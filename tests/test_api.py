@@ -92,6 +92,24 @@ def test_solve_full_writes_what_run_writes(tmp_path):
     assert hist.split(" ", 1)[1] == ds.attrs["history"].split(" ", 1)[1]  # the same call
 
 
+def test_solve_a_transient_case_writes_what_run_writes(tmp_path):
+    """One registry (fvsolver.front.methods): fvsolver.solve(case) with [solver] method =
+    "transient" integrates in time and writes transient.nc, as `fvsolver run` does."""
+    sets = {"solver.method": "transient", "flow.froude": 2.0, "grid.ny": 16,
+            "grid.nsigma": 4, "output.figures": False, "flow.t_end": 2.0}
+    ds = fvsolver.solve(fvsolver.load_case(CASE, sets), out=tmp_path / "api")
+    assert "t" in ds.dims and ds.sizes["t"] >= 2 and float(ds.t[-1]) == pytest.approx(2.0)
+    cli = [a for k, v in sets.items() for a in ("--set", f"{k}={str(v).lower()}")]
+    assert main(["run", str(CASE), *cli, "--out", str(tmp_path / "cli"), "--quiet"]) == 0
+    assert _files(tmp_path / "api") == _files(tmp_path / "cli")
+    assert "transient.nc" in _files(tmp_path / "api")
+    assert not (tmp_path / "api" / "solution.nc").exists()  # not steady at t = 2
+    asym = fvsolver.solve(fvsolver.load_case(CASE, {**sets, "solver.method": "asymptotic"}),
+                          out=tmp_path / "asym")
+    assert "t" not in asym.dims and _files(tmp_path / "asym") >= {"asymptotic.nc"}
+    assert not (tmp_path / "asym" / "solution.nc").exists()
+
+
 def test_differences_keep_y_and_z_and_plot_over_them(tmp_path):
     case = fvsolver.load_case(CASE, {**SMALL, "output.figures": False})
     full, asym, diff = fvsolver.compare(case, tmp_path)
@@ -143,7 +161,8 @@ def test_bad_overrides_and_methods_are_input_errors():
     with pytest.raises(InputError) as err:
         case.with_overrides({"solver.tolerance": -1.0})
     assert err.value.key == "solver.tolerance"
-    with pytest.raises(InputError, match="allowed: 'full', 'asymptotic', 'compare'"):
+    with pytest.raises(InputError, match="allowed: None, 'full', 'transient', 'asymptotic', "
+                                         "'compare'"):
         fvsolver.solve(case, method="exact")
 
 

@@ -321,8 +321,9 @@ TINY = "depth_grains = 4.0\nperiodic_length = 5.0\nduration_s = 0.004\noutput_in
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """The shipped smoke case (about 1500 grains) for 6 dumps: --run, then --coarse-grain
-    (refused: too short to be steady), then with --unsteady-ok."""
+    """The shipped smoke case (about 1500 grains) from its packing for 6 dumps: --run, then
+    --coarse-grain (refused: too short to be steady), then with --unsteady-ok (whose fit of
+    grains barely sheared yet no law set the full solver accepts: refused too)."""
     _lammps_or_skip()
     tmp = tmp_path_factory.mktemp("smoke")
     out = tmp / "out"
@@ -333,8 +334,8 @@ def smoke(tmp_path_factory):
     cg = ["dem", str(case), "--out", str(out), "--coarse-grain", *map(str, dumps), "--quiet",
           *short]
     refused = main(cg)
-    assert main([*cg, "--unsteady-ok"]) == 0
-    return out, dumps, refused
+    refused_laws = main([*cg, "--unsteady-ok"])
+    return out, dumps, (refused, refused_laws)
 
 
 def test_smoke_run_and_coarse_grain_through_lammps(smoke):
@@ -346,12 +347,66 @@ def test_smoke_run_and_coarse_grain_through_lammps(smoke):
     assert record["ran"] is True and record["lammps_version"].startswith("2")
     assert record["step"] == record["steps"] and record["last_restart"] in ("restart.a",
                                                                             "restart.b")
-    assert refused == 3  # six dumps of a settling scene: the gate refuses
+    assert refused == (3, 3)  # six dumps of a settling scene: the gate refuses
     data, attrs = netcdf.read(out / "dem.nc")
     assert data["u"].shape == (6, 16) and attrs["n_snapshots"] == len(dumps)
     assert np.all(data["phi"] >= 0) and "phi_se" in data and "u_window" in data
     assert attrs["steady"] == 0
-    assert "NOT STEADY" in (out / "rheology-dem.toml").read_text()
+    # mu1 ~ 0 after 12 ms: no admissible set, so no rheology-dem.toml (only ever a table the
+    # full solver accepts); the fits are kept for the asymptotic method, marked
+    assert not (out / "rheology-dem.toml").exists()
+    text = (out / "rheology-dem.asymptotic-only.toml").read_text()
+    assert "NOT STEADY" in text and "NOT ADMISSIBLE" in text
+
+
+@pytest.fixture(scope="module")
+def steady_smoke(tmp_path_factory):
+    """The smoke case from its shipped steady state (cases/dem-smoke/steady.data, t = 19.9 s
+    of a run) for 0.3 s: --run, --coarse-grain in windows of 0.1 s (--unsteady-ok: three
+    windows shorter than the flow's correlation time make no gate)."""
+    _lammps_or_skip()
+    out = tmp_path_factory.mktemp("steady-smoke") / "out"
+    short = ["--set", "dem.start=steady.data", "--set", "dem.duration_s=0.3",
+             "--set", "dem.output_interval_s=0.01"]
+    case = ROOT / "cases" / "dem-smoke"
+    assert main(["dem", str(case), "--out", str(out), "--run", "--quiet", *short]) == 0
+    dumps = sorted((out / "dem" / "dump").glob("dump.*.txt"))
+    assert main(["dem", str(case), "--out", str(out), "--coarse-grain", *map(str, dumps),
+                 "--window", "0.1", "--unsteady-ok", "--quiet", *short]) == 0
+    return case, out, short
+
+
+def test_smoke_loop_closes_through_fit_check_and_compare(steady_smoke, tmp_path):
+    """The whole loop on the smallest scene, from its steady state: the grains' laws are
+    those of its 18.5 s of steady flow within their errors; the table passes `fvsolver
+    check` for the full solver, and --compare runs the full model with it at the grains'
+    area and Froude number and writes dem_difference.nc with each solution's sense."""
+    import tomllib
+
+    from fvsolver.model.rheology import make_law
+
+    case, out, short = steady_smoke
+    laws = tomllib.loads((out / "rheology-dem.toml").read_text())["rheology"]
+    # docs/dem.md, 18.5 s: mu1 = 0.382 + 0.489 I, N1 = -0.076, N2 = -0.086 (at I = 0.21,
+    # mid-range); 0.3 s of flow are uncertain by about 0.02, 0.015 and 0.06
+    at = {n: float(make_law(t, n)(np.array([0.21]))[0]) for n, t in laws.items()}
+    assert abs(at["mu1"] - (0.382 + 0.21 * 0.489)) < 0.03
+    assert abs(at["N1"] + 0.076) < 0.04 and abs(at["N2"] + 0.086) < 0.1
+    fitted = tmp_path / "fitted"
+    shutil.copytree(case, fitted, ignore=shutil.ignore_patterns("output"))
+    text = (fitted / "case.toml").read_text()
+    head, tail = text.split("[rheology]")
+    table = (out / "rheology-dem.toml").read_text().split("[rheology]")[1]
+    (fitted / "case.toml").write_text(head + "[rheology]" + table + "[grid]"
+                                      + tail.split("[grid]")[1])
+    assert main(["check", str(fitted), "--set", "solver.method=full", "--quiet"]) == 0
+    assert main(["dem", str(case), "--out", str(out), "--compare", "--quiet", *short]) == 0
+    diff, attrs = netcdf.read(out / "dem-compare" / "dem_difference.nc")
+    for name in ("dem", "full", "asymptotic"):
+        assert attrs[f"secondary_sense_{name}"] in ("upwelling", "downwelling", "unresolved")
+        assert np.isfinite(attrs[f"centre_w_{name}"])
+    _, sattrs = netcdf.read(out / "dem-compare" / "solution.nc")
+    assert sattrs["residual"] < 1e-6
 
 
 def test_smoke_dem_nc_passes_the_cf_checker(smoke):

@@ -66,6 +66,45 @@ def test_an_eta_only_when_the_residual_falls():
     assert p._eta(1e-4) == ", ETA 4.0 s"  # 4 decades to go at one a second
 
 
+@pytest.mark.parametrize("method", ["full", "transient"])
+def test_a_step_that_does_not_end_is_ended_by_the_wall_time(tmp_path, capsys, monkeypatch,
+                                                            method):
+    """A residual evaluation that hangs (a sleep of 600 s at the 40th call): the run
+    ends inside it, at max_wall_time_s + GRACE_S, with exit 3, the state saved; and it
+    resumes. The hanging call never returns (no timing threshold needed: the count says
+    the stop came from inside the step)."""
+    from fvsolver.front.signals import GRACE_S
+    from fvsolver.solvers.full.problem import FullProblem
+
+    d = _case(tmp_path)
+    original = FullProblem.residual
+    calls = {"n": 0, "returned_after_hang": 0}
+
+    def hanging(self, x):
+        calls["n"] += 1
+        if calls["n"] == 40:  # once (saving the state evaluates the residual too)
+            time.sleep(600)
+            calls["returned_after_hang"] += 1
+        return original(self, x)
+
+    monkeypatch.setattr(FullProblem, "residual", hanging)
+    sets = ["--set", "solver.max_wall_time_s=1", "--set", f"solver.method={method}",
+            "--set", "flow.froude=2", "--set", "output.figures=false"]
+    t0 = time.perf_counter()
+    assert main(["run", str(d), "--quiet", *sets]) == 3
+    assert time.perf_counter() - t0 < 600  # (the sleep was cut short, by construction)
+    assert calls["n"] >= 40 and calls["returned_after_hang"] == 0
+    err = capsys.readouterr().err
+    assert "the wall-time limit (solver.max_wall_time_s = 1 s)" in err and "resume" in err
+    assert GRACE_S <= 10
+    saved = d / "output" / ("restart.nc" if method == "full" else "transient.nc")
+    assert saved.is_file()
+    monkeypatch.setattr(FullProblem, "residual", original)
+    more = ["--set", "solver.max_wall_time_s=600"] + (["--set", "flow.t_end=20"]
+                                                      if method == "transient" else [])
+    assert main(["run", str(d), "--quiet", "--resume", *sets, *more]) == 0
+
+
 def test_max_wall_time_is_validated(tmp_path, capsys):
     d = _case(tmp_path)
     for bad in ("0", "-1", "'long'"):

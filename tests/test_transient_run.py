@@ -92,3 +92,20 @@ def test_the_transient_runs_on_the_cases_columns(tmp_path):
         assert np.array_equal(np.array(ds["xi"][:]), xi)
         assert ds.column_clustering == SCHEMA["grid"]["clustering"].default > 0
     assert not np.allclose(np.diff(xi), np.diff(xi)[0])  # clustered, not uniform
+
+
+def test_an_ill_posed_transient_says_so_and_a_regularised_law_does_not(tmp_path, capsys):
+    """The reference scene (Jop, I0 = 1.13): Barker-Gray's criterion fails in most cells of
+    the start state, so the run warns in one line with the share and the I range; the
+    barker-gray law of the shipped validity case (well-posed for every I) gives no warning."""
+    rc = main(["run", "cases/parabola-29deg", *SETS, "--set", "flow.t_end=0.05", "--out",
+               str(tmp_path / "jop")])
+    assert rc == 0
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "ill-posed in" in ln]
+    assert len(lines) == 1 and "% of the cells of the start state" in lines[0]
+    share = float(lines[0].split("ill-posed in ")[1].split(" %")[0])
+    assert 50 < share <= 100
+    rc = main(["run", "cases/validity-barker-gray", *SETS, "--set", "flow.t_end=0.05",
+               "--out", str(tmp_path / "bg")])
+    assert rc == 0
+    assert "ill-posed in" not in capsys.readouterr().err

@@ -71,6 +71,8 @@ class DemRunError(SolverError):
 
 
 RESTARTS = ("restart.a", "restart.b", "restart.stop")
+#: the state at the end of a run (positions, velocities; no contact history), for [dem] start
+STATE = "state.data"
 
 
 def latest_restart(folder: Path) -> Path | None:
@@ -195,6 +197,7 @@ def _run_here(folder: Path, steps: int, restart=None, report: bool = True, progr
                          f"{rate:.4g} steps/s, ETA {_clock(eta)}")
             every = 5.0 if time.perf_counter() - t0 < 60 else 30.0  # seconds a report
             chunk = int(max(10, min(rate * every, 1e7)))
+        lmp.command(f"write_data {STATE} nocoeff")  # the end state: [dem] start of a new run
         return start, (steps - start) / max(time.perf_counter() - t0, 1e-9)
     finally:
         lmp.close()

@@ -78,8 +78,11 @@ def flow_grains(scene: Scene, walls, rng: np.random.Generator):
     return x, y, z, diam, vx
 
 
-def write_inputs(scene: Scene, out: Path, ranks: int, title: str, case_file: str) -> dict:
-    """Write the four files into ``out``; return their paths and the grain counts."""
+def write_inputs(scene: Scene, out: Path, ranks: int, title: str, case_file: str,
+                 start: Path | None = None) -> dict:
+    """Write the four files into ``out``; return their paths and the grain counts. With
+    ``start`` (a LAMMPS data file of the same scene: ``[dem] start``), data.dem is that
+    state, not the packing."""
     out.mkdir(parents=True, exist_ok=True)
     (out / DUMP_DIR).mkdir(exist_ok=True)
     rng = np.random.default_rng(scene.seed)
@@ -87,6 +90,8 @@ def write_inputs(scene: Scene, out: Path, ranks: int, title: str, case_file: str
     bx, by, bz, bd = base_grains(scene, walls[:2], rng)
     fx, fy, fz, fd, fvx = flow_grains(scene, walls, rng)
     data = _data_file(scene, walls, (bx, by, bz, bd), (fx, fy, fz, fd, fvx))
+    if start is not None:
+        data = start_state(start, data, case_file)
     with atomic_path(out / "data.dem") as tmp:
         tmp.write_text(data)
     with atomic_path(out / "in.setup") as tmp:
@@ -105,6 +110,39 @@ def write_inputs(scene: Scene, out: Path, ranks: int, title: str, case_file: str
     return {"n_base": int(bx.size), "n_flow": int(fx.size), "command": command,
             "processors": list(grid),
             "balance_efficiency": balance_efficiency(ally, allx, scene.length, grid)}
+
+
+def _counts(text: str) -> tuple[int, int, str]:
+    """(flowing, base) atoms of a data file's Atoms section and its x extent line."""
+    lines = text.splitlines()
+    xline = next((ln.split("xlo")[0].strip() for ln in lines if ln.endswith("xlo xhi")), "")
+    try:
+        k = next(i for i, ln in enumerate(lines) if ln.startswith("Atoms"))
+    except StopIteration:
+        return 0, 0, xline
+    types = []
+    for ln in lines[k + 2:]:
+        if not ln.strip():
+            break
+        types.append(ln.split()[1])
+    return types.count("1"), types.count("2"), xline
+
+
+def start_state(path: Path, packed: str, case_file: str) -> str:
+    """The text of ``path`` where it holds this scene's grains (as many flowing and base
+    grains as the packing, the same periodic length); else exit 2."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise InputError(f"{path}: {exc.strerror}", key="dem.start", file=case_file) from None
+    got, want = _counts(text), _counts(packed)
+    x_got, x_want = (tuple(float(v) for v in c[2].split()) if c[2] else () for c in (got, want))
+    if got[:2] != want[:2] or not np.allclose(x_got, x_want, rtol=1e-9):
+        raise InputError(f"{path} holds {got[0]} flowing and {got[1]} base grains over x "
+                         f"{got[2] or '?'}; this scene has {want[0]} and {want[1]} over "
+                         f"{want[2]}: allowed is the state of a run of the same scene "
+                         "(its OUT/dem/state.data)", key="dem.start", file=case_file)
+    return text
 
 
 def cluster_script(case_file: str, ranks: int, steps: int) -> str:

@@ -57,7 +57,7 @@ STREAM_LEVELS = 8
 CLOCKWISE, ANTICLOCKWISE = "\u21bb clockwise", "\u21ba anticlockwise"
 
 
-def _stream(ax, y, z, psi, scale: float | None = None, sense: bool = True) -> float:
+def stream_lines(ax, y, z, psi, scale: float | None = None, sense: bool = True) -> float:
     """Streamlines as contours of psi: solid clockwise (psi < 0), dashed anticlockwise.
 
     The levels are +-(k - 1/2) scale / STREAM_LEVELS: with one ``scale`` for several panels
@@ -127,7 +127,7 @@ def figure_secondary_flow(path: Path, y, z, b, s, v, w, psi, labels=("v", "w"),
     fig, axes = plt.subplots(2, 1, figsize=(8, 6.8), sharex=True, layout="constrained")
     for ax, f, lab, tag in zip(axes, (v, w), labels, "ab"):
         _field(ax, y, z, f, cmap="RdBu_r", symmetric=True, label=lab)
-        peak = _stream(ax, y, z, psi)
+        peak = stream_lines(ax, y, z, psi)
         _lines(ax, y, b, s)
         ax.set_ylabel(r"$\tilde z$")
         ax.set_title(f"({tag}) {lab}, max |{lab}| = {float(np.max(np.abs(f))):.3g}; "
@@ -191,7 +191,7 @@ def figure_full_vs_asymptotic(path: Path, full: tuple, asym: tuple, eps: float,
             mesh = ax.pcolormesh(np.broadcast_to(y, z.shape), z, f[name], shading="gouraud",
                                  cmap=cmap, vmin=lim_lo, vmax=lim_hi, rasterized=True)
             if name in ("v", "w"):
-                peak = _stream(ax, y, z, psis[j], scale=psi_scale, sense=name == "v")
+                peak = stream_lines(ax, y, z, psis[j], scale=psi_scale, sense=name == "v")
                 head += rf"; streamlines: max |$\int v\,dz$| = {peak:.2g}"
             _lines(ax, y, b, s)
             ax.set_title(head, loc="left", fontsize=8)

@@ -9,11 +9,11 @@ import sys
 
 from fvsolver.asymptotic.edge import check_line as edge_check_line
 from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError, WriteError
+from fvsolver.front import methods
 from fvsolver.front.attributes import invoked_as, output_dir, write_resolved
 from fvsolver.front.compare import run_compare
 from fvsolver.front.logs import FILE_ONLY, LEVELS, log_file, terminal
 from fvsolver.front.preflight import preflight
-from fvsolver.front.run import run_asymptotic, run_full
 from fvsolver.front.signals import signals_raise
 from fvsolver.io.case import Case, load_case
 from fvsolver.io.lock import output_lock
@@ -188,20 +188,13 @@ def _solve(args, case: Case, out) -> int:
     if args.command == "compare":
         run_compare(case, out)
         return 0
-    full = args.command == "run" and case.method in ("full", "transient")
-    preflight(case, full)  # what `check` refuses, before any output (run_full warns)
-    if not full and case.channel.bounded and not case.admissibility().well_posed:
+    method = methods.of(case) if args.command == "run" else methods.REGISTRY["asymptotic"]
+    preflight(case, method.full)  # what `check` refuses, before any output (run_full warns)
+    if not method.full and case.channel.bounded and not case.admissibility().well_posed:
         log.warning("warning: the asymptotic solution uses only I0, but %s (the full solver "
                     "refuses these laws)", case.admissibility().reason())
-    run_asymptotic(case, out)  # `run` always writes the asymptotic solution too
-    if full and case.method == "transient":
-        from fvsolver.front.transient_run import run_transient
-
-        run_transient(case, out, resume=args.resume)
-    elif full:
-        run_full(case, out, resume=args.resume)
-    elif getattr(args, "resume", False):
-        log.info("--resume: nothing to resume with method = 'asymptotic'")
+    # `run` always writes the asymptotic solution too
+    methods.run(case, out, method, resume=getattr(args, "resume", False))
     return 0
 
 

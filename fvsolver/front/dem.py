@@ -112,8 +112,11 @@ def _new_record(case, scene, folder: Path, args) -> dict:
     from fvsolver.dem.runner import lammps_version
     from fvsolver.dem.writer import write_inputs
 
+    start = case.settings.dem.start
     info = write_inputs(scene, folder, args.ranks, case.title or case.directory.name,
-                        case.file)
+                        case.file, start=case.directory / start if start else None)
+    if start:
+        log.info(f"dem: starting from {start} (positions and velocities; no contact history)")
     log.info(f"dem: {info['n_flow']} flowing grains, {info['n_base']} base grains, "
              f"d = {scene.d:.4g} m, H = {scene.H / scene.d:.4g} d, length "
              f"{scene.length / scene.d:.4g} d")
@@ -192,6 +195,10 @@ def _run(folder: Path, record: dict, args) -> int:
     return 0
 
 
+#: the fitted laws (always admissible for the full solver), and the fits where none is
+TABLE, TABLE_ASYMPTOTIC = "rheology-dem.toml", "rheology-dem.asymptotic-only.toml"
+
+
 def _coarse(case, scene, out: Path, args) -> int:
     from fvsolver.dem.coarse import Dumps
     from fvsolver.dem.compare import against_asymptotic
@@ -221,6 +228,8 @@ def _coarse(case, scene, out: Path, args) -> int:
              f"{cmp['dem_surface_ratio']:.4g}, model {cmp['model_surface_ratio']:.4g}; RMS "
              + ", ".join(f"{n} {cmp['rms_' + n]:.3g} (of {cmp['rms_' + n + '_model']:.3g})"
                          for n in "uvwp"))
+    for stale in (TABLE, TABLE_ASYMPTOTIC):  # the laws of a former dem.nc
+        (out / stale).unlink(missing_ok=True)
     path = write_dem_nc(out / "dem.nc", result, base)
     log.info(f"wrote {path} (surface ratio fit {attrs['surface_ratio_fit']:.4g}, "
              f"phi_bulk {attrs['phi_bulk']:.4g})")
@@ -242,16 +251,18 @@ def _coarse(case, scene, out: Path, args) -> int:
         log.warning(f"warning: no laws fitted: {exc}")
         return 0
     i_used = result["fields"]["inertial_number"][cells]
-    law_path, choice = write_rheology(out / "rheology-dem.toml", fits, str(path),
+    law_path, choice = write_rheology(out / TABLE, fits, str(path),
                                       steady=verdict.steady, theta=case.theta,
                                       i_range=(float(i_used.min()), float(i_used.max())))
     for name, row in choice["rows"].items():
         log.info(f"dem: {name} = {row['law']} {row['params']}")
-    if choice["admissible"] is False:
-        log.warning("warning: no combination of the fitted forms is admissible for method = "
-                    "\"full\" (mu1/C must stay >= tan(theta) over every I); the table "
-                    "says so")
-    elif choice["delta_aic"] > 0:
+    if choice["admissible"] is False:  # rheology-dem.toml is only ever a table `run` accepts
+        law_path.replace(out / TABLE_ASYMPTOTIC)
+        raise DemRunError("no combination of the fitted forms is admissible for method = "
+                          "\"full\" (mu1/C must reach tan(theta) and stay above it over "
+                          f"every I): no {TABLE} written; the fits, for the asymptotic "
+                          f"method only, are in {out / TABLE_ASYMPTOTIC}", -1, None)
+    if choice["delta_aic"] > 0:
         log.info(f"dem: the admissible set costs {choice['delta_aic']:+.3g} AIC against the "
                  "unconstrained best")
     log.info(f"wrote {law_path}")

@@ -23,6 +23,7 @@ from fvsolver.front.attributes import (
 )
 from fvsolver.front.eta import heartbeat
 from fvsolver.front.progress import Progress, whole_state
+from fvsolver.front.signals import wall_clock_limit
 from fvsolver.io import netcdf
 from fvsolver.io.case import Case
 from fvsolver.io.variables import add_derived
@@ -184,7 +185,8 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
         return f"; the current state is saved in {restart_path} (resume with --resume)"
 
     try:
-        with heartbeat(progress.describe):  # no silence over 2 s on a terminal
+        with heartbeat(progress.describe), wall_clock_limit(  # no silence over 2 s
+                case.settings.solver.max_wall_time_s, progress.t_run):
             sol = solve_full(case.channel, case.rheology, case.theta, case.epsilon,
                              case.froude, ny=case.ny, nsigma=case.nsigma, I_char=case.I_char,
                              settings=settings, x0=x0, monitor=progress,
@@ -193,7 +195,7 @@ def run_full(case: Case, out: Path, resume: bool = False, figures: bool | None =
     except Interrupted as exc:
         import signal
 
-        for sig in (signal.SIGINT, signal.SIGTERM):  # no second interrupt while saving
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGALRM):  # none while saving
             signal.signal(sig, signal.SIG_IGN)
         where = ""
         if progress.current is not None:

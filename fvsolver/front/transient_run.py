@@ -15,6 +15,7 @@ import numpy as np
 from fvsolver.errors import InputError, Interrupted, SolverError
 from fvsolver.figures.transient import figure_transient
 from fvsolver.front.attributes import case_attributes, full_attributes
+from fvsolver.front.signals import wall_clock_limit
 from fvsolver.io import netcdf
 from fvsolver.io.atomic import atomic_path
 from fvsolver.io.case import Case
@@ -142,6 +143,26 @@ def rest_state(prob, x):
     return x
 
 
+def ill_posed_in_time(case: Case, prob, x, which: str) -> float:
+    """Warn, in one line, where Barker-Gray's first-order criterion fails in ``x``: there
+    the equations in time are ill-posed (short waves grow the faster the shorter, so the
+    integration depends on the grid and blows up as it is refined); the share of cells."""
+    from fvsolver.model.wellposed import ill_posed_flag
+
+    i = prob.fields(x)[1]["inertial_number"]
+    flag = ill_posed_flag(case.rheology.mu1, i).astype(bool)
+    share = float(np.mean(flag))
+    if share > 0:
+        window = ", ".join(f"[{lo:.4g}, {hi:.4g}]" for lo, hi in case.admissibility().window)
+        log.warning(f"warning: the time integration is ill-posed in {100 * share:.3g} % of the "
+                    f"cells of the {which} state (I {float(i[flag].min()):.3g}-"
+                    f"{float(i[flag].max()):.3g}; mu1 is well-posed for I in "
+                    f"{window or 'no range'}): perturbations there grow the faster the finer "
+                    "the grid, so no result of this transient is grid-independent; a "
+                    "regularised mu1 (law = \"barker-gray\", docs/guide.md) is well-posed")
+    return share
+
+
 def run_transient(case: Case, out: Path, resume: bool = False):
     """Integrate from the asymptotic state (``[solver] transient_start``: or from rest, or
     from transient.nc with --resume) until steady, ``[flow] t_end`` or the wall-time limit."""
@@ -180,6 +201,7 @@ def run_transient(case: Case, out: Path, resume: bool = False):
         log.info(f"resuming from {path} at t = {t0:.6g} ({len(tf.records)} records)")
     elif st.transient_start == "rest":
         x0 = rest_state(prob, x0)
+    ill_posed_in_time(case, prob, x0, "start")
     t_end = case.settings.flow.t_end or math.inf
     every = case.settings.output.transient_every
     stale = out / "solution.nc"
@@ -211,8 +233,9 @@ def run_transient(case: Case, out: Path, resume: bool = False):
                      f"{info['residual']:.3e}, {info['rejected']} rejected, {el:.1f} s{eta}")
 
     try:
-        res = integrate(prob, x0, settings, t0=t0, on_step=on_step)
-    except Interrupted as exc:  # SIGINT / SIGTERM: the last accepted state, then exit 130/143
+        with wall_clock_limit(st.max_wall_time_s, wall0):  # wherever a step is
+            res = integrate(prob, x0, settings, t0=t0, on_step=on_step)
+    except Interrupted as exc:  # SIGINT / SIGTERM / the wall time: the last accepted state
         if last[0] is not None and (not tf.records or tf.records[-1][0] < last[0][0]):
             tf.add(*last[0])
             tf.write()

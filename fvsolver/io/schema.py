@@ -111,6 +111,9 @@ SCHEMA: dict[str, dict[str, Spec]] = {
                          doc="time window of the coarse-graining's block averages; default: "
                              "four autocorrelation times; 0: one window"),
         "seed": Spec("int", 2024, lo=1, lo_open=False, hi=2**31 - 1, hi_open=False),
+        "start": Spec("str", "", doc="a LAMMPS data file of this scene's grains to start "
+                                     "from instead of the packing (relative to the case "
+                                     "directory; an earlier run's OUT/dem/state.data)"),
     },
 }
 TOP_LEVEL = {"title": Spec("str", "")}

@@ -142,6 +142,7 @@ class DemTable:
     output_interval_s: float | None = None
     seed: int | None = None
     window_s: float | None = None
+    start: str | None = None
 
 
 #: the settings class of each table, in the order of case.resolved.toml
