@@ -436,3 +436,18 @@ def test_compare_on_the_flat_bed_writes_no_nan(tmp_path):
         if isinstance(v, float):
             assert math.isfinite(v), k
     assert "rms_relative_difference_u" in attrs and "rms_relative_difference_v" not in attrs
+
+
+def test_help_has_descriptions_examples_and_exit_codes(capsys):
+    """`fvsolver --help` and each main command's: what it does, examples, the exit codes."""
+    for argv in (["--help"], ["run", "--help"], ["check", "--help"], ["diff", "--help"],
+                 ["compare", "--help"]):
+        with pytest.raises(SystemExit) as done:
+            main(argv)
+        assert done.value.code == 0
+        text = capsys.readouterr().out
+        assert "examples:" in text and "exit codes:" in text, argv
+        assert "  3    no result" in text and "  2    invalid input" in text
+        if argv != ["--help"]:
+            usage, description = text.split("\n\n")[:2]
+            assert len(description.split()) >= 12, argv  # a description, not just usage

@@ -173,6 +173,27 @@ def test_check_and_case_files_see_a_plugin_named_in_the_environment(tmp_path):
     assert without.returncode == 2 and "catenary" in without.stderr
 
 
+def test_a_plugin_that_does_not_import_is_one_line_and_exit_2(tmp_path):
+    """A misspelt module, and one that raises on import: one error line naming
+    FVSOLVER_PLUGINS and the module, exit 2, no traceback; from the API, an InputError."""
+    (tmp_path / "broken_extension.py").write_text("raise RuntimeError('half written')\n")
+    case = ROOT / "cases" / "parabola-29deg"
+    for name, cause in (("my_extensoin", "No module named"), ("broken_extension",
+                                                             "half written")):
+        env = _env(tmp_path, FVSOLVER_PLUGINS=f"{name}")
+        run = subprocess.run([sys.executable, "-m", "fvsolver", "check", str(case)],
+                             capture_output=True, text=True, env=env, cwd=tmp_path)
+        assert run.returncode == 2, run.stderr[-2000:]
+        lines = run.stderr.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in run.stderr
+        assert "FVSOLVER_PLUGINS" in lines[0] and repr(name) in lines[0] and cause in lines[0]
+    api = subprocess.run([sys.executable, "-c", "import fvsolver\ntry:\n    fvsolver.load_"
+                          f"case({str(case)!r})\nexcept fvsolver.errors.InputError as e:\n"
+                          "    print('InputError', e.key)"], capture_output=True, text=True,
+                         env=env, cwd=tmp_path)
+    assert api.stdout.strip() == "InputError FVSOLVER_PLUGINS", api.stderr[-2000:]
+
+
 def test_the_docs_list_every_registered_law_and_shape():
     from fvsolver.laws import REGISTRY
     from fvsolver.model.channel import Channel

@@ -43,17 +43,61 @@ def _verbosity() -> argparse.ArgumentParser:
     return p
 
 
+EXIT_CODES = """exit codes:
+  0    success
+  1    fvsolver diff: a difference beyond the tolerance
+  2    invalid input: the message names the file, the key, the value and what is allowed
+  3    no result: no steady state, a stall, max_iterations or max_wall_time_s (the last
+       good state is in OUT/restart.nc: --resume), a DEM run that stopped, a DEM that is
+       not steady or has no admissible law set
+  130, 143  interrupted by SIGINT or SIGTERM (the current state saved)"""
+
+EXAMPLES = {
+    "top": """examples:
+  fvsolver check cases/parabola-29deg                 # validate; print the case resolved
+  fvsolver run cases/parabola-29deg --out out         # solve: asymptotic.nc, solution.nc
+  fvsolver run cases/parabola-29deg --set grid.ny=64 --set flow.froude=2
+  fvsolver compare cases/parabola-29deg               # both solvers and their difference
+  fvsolver diff ref/solution.nc out/solution.nc       # the largest differences
+  fvsolver COMMAND --help                             # a command's options""",
+    "run": """examples:
+  fvsolver run cases/parabola-29deg
+  fvsolver run cases/parabola-29deg --set solver.method=transient --set flow.t_end=50
+  fvsolver run cases/parabola-29deg --out out --resume   # after exit 3 or a signal""",
+    "check": """examples:
+  fvsolver check cases/parabola-29deg
+  fvsolver check cases/parabola-29deg --set solver.method=full --set flow.theta_deg=31""",
+    "compare": """examples:
+  fvsolver compare cases/parabola-29deg --out out   # solution.nc, asymptotic.nc, difference.nc""",
+}
+
+
+def _sub(sub, name: str, summary: str, description: str, common, examples: str = ""):
+    """A sub-command whose --help has a description, examples and the exit codes."""
+    import textwrap
+
+    return sub.add_parser(name, help=summary, description=textwrap.fill(description, 79),
+                          parents=common,
+                          epilog="\n\n".join(t for t in (examples, EXIT_CODES) if t),
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fvsolver",
         description="Steady dense granular flow in a channel with a second-order mu(I) "
-                    "rheology: shallow asymptotics and full solver.")
+                    "rheology: shallow asymptotics and full solver.",
+        epilog=EXAMPLES["top"] + "\n\n" + EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"fvsolver {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     common = [_verbosity()]
 
-    p = sub.add_parser("run", help="solve with [solver].method; also writes asymptotic.nc",
-                       parents=common)
+    p = _sub(sub, "run", "solve with [solver].method; also writes asymptotic.nc",
+             "Solve the case with its [solver] method (full: the steady full solver, any "
+             "linear method; transient: in time; asymptotic) into OUT: asymptotic.nc always, "
+             "solution.nc (or transient.nc), restart.nc checkpoints, figures, log.txt.",
+             common, EXAMPLES["run"])
     _case_args(p)
     p.add_argument("--resume", action="store_true", help="continue from OUT/restart.nc")
 
@@ -61,8 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
                        parents=common)
     _case_args(p)
 
-    p = sub.add_parser("compare", help="run both solvers and write their differences",
-                       parents=common)
+    p = _sub(sub, "compare", "run both solvers and write their differences",
+             "The full and the asymptotic solutions of the case and difference.nc (full "
+             "minus asymptotic at equal (xi, sigma)); with a dem.nc in OUT, "
+             "dem_difference.nc too.", common, EXAMPLES["compare"])
     _case_args(p)
 
     p = sub.add_parser("sweep", help="run a case over the product of --vary values",
@@ -78,8 +124,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="keep the runs already ok in OUT/sweep/sweep.csv (same varied values); "
                         "run only the failed and missing ones")
 
-    p = sub.add_parser("check", help="validate a case; print it resolved and its numbers",
-                       parents=common)
+    p = _sub(sub, "check", "validate a case; print it resolved and its numbers",
+             "Validate the case as run would (the same refusals, exit 2), then print it "
+             "resolved (every default filled in), its numbers (I0, C, r, Fr, ...), the "
+             "estimated end of its steady branch and whether the laws are admissible.",
+             common, EXAMPLES["check"])
     _case_args(p, out=False)
 
     p = sub.add_parser("infer", help="infer I, mu1 and N2 from measured surface profiles",
@@ -88,8 +137,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_arguments(p)
 
-    p = sub.add_parser("diff", help="the largest differences between two files fvsolver wrote "
-                                    "(exit 1 beyond the tolerance)", parents=common)
+    p = _sub(sub, "diff", "the largest differences between two files fvsolver wrote "
+                          "(exit 1 beyond the tolerance)",
+             "Compare file B with the reference A (two .nc files fvsolver wrote, on the "
+             "same or other grids, or two infer JSON files): per variable the largest "
+             "absolute and relative difference and where; exit 1 where one exceeds "
+             "atol + rtol max|A|.", common,
+             "examples:\n  fvsolver diff ref/solution.nc out/solution.nc --rtol 1e-6\n"
+             "  fvsolver diff ref/solution.nc out/solution.nc --vars u s")
     from fvsolver.front.diff import add_arguments as diff_arguments
 
     diff_arguments(p)
@@ -110,6 +165,10 @@ def main(argv: list[str] | None = None) -> int:
     command = "fvsolver " + shlex.join(sys.argv[1:] if argv is None else argv)
     with terminal(LEVELS[args.verbosity]), invoked_as(command):  # history: this command
         try:
+            from fvsolver.laws import plugin_error
+
+            if plugin_error() is not None:  # FVSOLVER_PLUGINS names what does not import
+                raise plugin_error()
             return _dispatch(args)
         except InputError as exc:
             log.error("fvsolver: error: %s", exc)

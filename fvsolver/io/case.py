@@ -175,6 +175,10 @@ def load_case(case: str | Path | Mapping[str, Any],
     file is then relative to the working directory). ``overrides`` are ``--set`` texts
     (``["grid.ny=64"]``) or a mapping (``{"grid.ny": 64}``).
     """
+    from fvsolver.laws import plugin_error
+
+    if plugin_error() is not None:  # FVSOLVER_PLUGINS names a module that does not import
+        raise plugin_error()
     texts = override_texts(overrides)
     if isinstance(case, Mapping):
         return _load(copy.deepcopy(dict(case)), Path.cwd(), DICT_CASE, texts)

@@ -119,9 +119,13 @@ def install() -> Path:
         return Path(_STATE["folder"])
     from numba.core import config
 
+    from fvsolver.errors import InputError
     from fvsolver.laws import freeze, load_plugins
 
-    load_plugins()
+    try:
+        load_plugins()
+    except InputError:  # kept in plugin_error(): the command line and load_case say it
+        pass
     freeze()
     folder = cache_folder(source_hash())
     folder.mkdir(parents=True, exist_ok=True)

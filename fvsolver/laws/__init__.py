@@ -22,9 +22,13 @@ from fvsolver.laws.base import (
     by_code,
     freeze,
     load_plugins,
+    plugin_error,
 )
 
 __all__ = ["I_MAX", "I_MIN", "N_GRID", "REGISTRY", "LawType", "bracket_roots", "by_code",
-           "freeze", "load_plugins"]
+           "freeze", "load_plugins", "plugin_error"]
 
-load_plugins()  # laws and shapes defined outside the package (FVSOLVER_PLUGINS)
+try:
+    load_plugins()  # laws and shapes defined outside the package (FVSOLVER_PLUGINS)
+except Exception:  # noqa: BLE001 - kept: plugin_error(), raised where a case is loaded
+    pass

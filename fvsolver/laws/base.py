@@ -128,8 +128,24 @@ def load_plugins() -> list[str]:
     process.)"""
     names = [n.strip() for n in os.environ.get("FVSOLVER_PLUGINS", "").split(",") if n.strip()]
     for name in names:
-        importlib.import_module(name)
+        try:
+            importlib.import_module(name)
+        except Exception as exc:  # noqa: BLE001 - whatever the plugin raises, one line
+            from fvsolver.errors import InputError
+
+            err = InputError(f"{name!r} cannot be imported ({type(exc).__name__}: {exc}); "
+                             "allowed: importable module names (on sys.path or PYTHONPATH), "
+                             "comma-separated", key="FVSOLVER_PLUGINS",
+                             file="the environment")
+            _STATE["plugin_error"] = err
+            raise err from None
     return names
+
+
+def plugin_error():
+    """The InputError of a plugin that did not import (raised again by the command line and
+    by load_case, so that it is a clear exit 2, not an import-time traceback), or None."""
+    return _STATE.get("plugin_error")
 
 
 def bracket_roots(fun, lo: float = I_MIN, hi: float = I_MAX, n: int = N_GRID) -> list[float]:
