@@ -484,3 +484,32 @@ def test_a_failing_arclength_fallback_is_a_stated_failure_not_a_traceback(monkey
     with pytest.raises(SolverError, match="pseudo-arclength continuation failed: failed to "
                                           "factorize matrix"):
         solve_full(Parabola(), _rheology(), THETA, 0.09, froude=5.0, ny=16, nsigma=4)
+
+
+def test_a_flux_q_state_is_the_flux_1_state_at_fr_q_and_i_char_q():
+    """The scaling identity: the stress depends on u only through I = I_char 2|D|/sqrt(p)
+    (and the regularisation |D|^2 + delta^2) and inertia enters as Fr^2 (u.grad)u, so
+    u -> u/Q maps a steady state of flux Q at (Fr, I_char, delta) to one of flux 1 at
+    (Fr Q, I_char Q, delta/Q) with the same p, surface and contact lines. Here the flux-Q
+    state is the area-controlled one whose area is below the flux-1 state's (Q ~ 0.8)."""
+    rh = _rheology()
+    ich = rh.characteristic_inertial_number(THETA)
+    eps, fr, delta = 0.09, 2.0, 1e-4
+    kw = dict(ny=16, nsigma=4, tol=1e-11, clustering=0.5)
+    a = solve_full(Parabola(), rh, THETA, eps, fr, I_char=ich, control="area", area=1.0,
+                   delta=delta, **kw)
+    q = a.problem.flux(a.x)
+    assert 0.6 < q < 0.95
+    b = solve_full(Parabola(), rh, THETA, eps, fr * q, I_char=ich * q, delta=delta / q, **kw)
+    assert b.problem.flux(b.x) == pytest.approx(1.0, abs=1e-10)
+    assert b.problem.area_of(b.x) == pytest.approx(1.0, abs=1e-9)
+    (ga, fa), (gb, fb) = a.fields(), b.fields()
+    for name in ("u", "v", "w"):
+        scale = float(np.max(np.abs(fb[name])))
+        np.testing.assert_allclose(fb[name], fa[name] / q, rtol=0, atol=1e-7 * scale)
+    np.testing.assert_allclose(fb["p"], fa["p"], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(gb.s, ga.s, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gb.y, ga.y, rtol=0, atol=1e-9)
+    # and it is no identity of any two states: at (Fr, I_char) the flux-1 state differs
+    c = solve_full(Parabola(), rh, THETA, eps, fr, I_char=ich, delta=delta, **kw)
+    assert np.max(np.abs(c.fields()[1]["p"] - fa["p"])) > 1e-3
