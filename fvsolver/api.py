@@ -173,7 +173,7 @@ def solve(case: Case, method: str | None = None, out: str | Path | None = None):
 
         raise InputError(f"method = {method!r} is not allowed; allowed: "
                          f"{', '.join(repr(m) for m in METHODS)}", key="method")
-    from fvsolver.front.attributes import invoked_as
+    from fvsolver.front.invocation import invoked_as
 
     call = f"fvsolver.solve({_case_call(case)}, {method!r}, out={_out_text(out)})"
     with invoked_as(call):

@@ -451,3 +451,19 @@ def test_help_has_descriptions_examples_and_exit_codes(capsys):
         if argv != ["--help"]:
             usage, description = text.split("\n\n")[:2]
             assert len(description.split()) >= 12, argv  # a description, not just usage
+
+
+@pytest.mark.parametrize("argv", [["--version"], ["--help"], ["run", "--help"],
+                                  ["dem", "--help"], ["infer", "--help"], ["diff", "--help"]])
+def test_version_and_help_load_no_solver_module(argv):
+    """The lean start: parsing imports neither numpy, scipy, numba, netCDF4, matplotlib nor
+    xarray, nor any module of the solver (the laws, the case, the solvers)."""
+    code = ("import sys\nfrom fvsolver.front.cli import main\ntry:\n"
+            f"    main({argv!r})\nexcept SystemExit:\n    pass\n"
+            "heavy = ('numpy', 'numba', 'scipy', 'netCDF4', 'xarray', 'matplotlib')\n"
+            "mine = [m for m in sys.modules if m.startswith('fvsolver.') and m.split('.')[1]\n"
+            "        in ('laws', 'model', 'solvers', 'kernels', 'asymptotic', 'io', 'dem')]\n"
+            "print(sorted(m for m in heavy if m in sys.modules), sorted(mine), file=sys.stderr)\n")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT, env={"PYTHONPATH": str(ROOT), "PATH": ""})
+    assert run.stderr.strip().splitlines()[-1] == "[] []"

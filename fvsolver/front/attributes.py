@@ -8,14 +8,12 @@ from __future__ import annotations
 import logging
 import os
 import shlex
-from collections.abc import Iterator
-from contextlib import contextmanager
-from contextvars import ContextVar
 from pathlib import Path
 
 import numpy as np
 
 from fvsolver.asymptotic.solution import Asymptotic
+from fvsolver.front.invocation import current as current_invocation
 from fvsolver.io import netcdf
 from fvsolver.io.atomic import atomic_write
 from fvsolver.io.case import DICT_CASE, Case
@@ -25,19 +23,6 @@ from fvsolver.model import columns
 log = logging.getLogger(__name__)
 
 #: the command line or API call being run (``history``); None: derived from the case
-_INVOCATION: ContextVar[str | None] = ContextVar("fvsolver_invocation", default=None)
-
-
-@contextmanager
-def invoked_as(text: str | None) -> Iterator[None]:
-    """Record ``text`` (``fvsolver run CASE --out X``, ``fvsolver.solve(...)``) as what makes
-    the outputs written in the block: their ``history``. None: the command derived from the
-    case (:func:`command_line`), as for a sweep's member."""
-    token = _INVOCATION.set(text)
-    try:
-        yield
-    finally:
-        _INVOCATION.reset(token)
 
 
 def output_dir(case: Case, out: str | Path | None) -> Path:
@@ -62,7 +47,7 @@ def case_attributes(case: Case, command: str = "run") -> dict:
     """Global attributes common to every output of a case; ``history`` is the command or
     API call being run (:func:`invoked_as`), else the command that makes it
     (:func:`command_line`)."""
-    invocation = _INVOCATION.get()
+    invocation = current_invocation()
     if invocation is not None:
         history = netcdf.history_entry(invocation)
     else:

@@ -2,159 +2,24 @@
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
 import sys
+from typing import TYPE_CHECKING
 
-from fvsolver.asymptotic.edge import check_line as edge_check_line
 from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError, WriteError
-from fvsolver.front import methods
-from fvsolver.front.attributes import invoked_as, output_dir, write_resolved
-from fvsolver.front.compare import run_compare
+from fvsolver.front.arguments import EXAMPLES, EXIT_CODES, build_parser  # noqa: F401
+from fvsolver.front.invocation import invoked_as
 from fvsolver.front.logs import FILE_ONLY, LEVELS, log_file, terminal
-from fvsolver.front.preflight import preflight
-from fvsolver.front.signals import signals_raise
-from fvsolver.io.case import Case, load_case
-from fvsolver.io.lock import output_lock
-from fvsolver.io.toml_writer import dump_toml
 from fvsolver.version import __version__
 
+if TYPE_CHECKING:
+    from fvsolver.io.case import Case
+
+# Only what parsing needs is imported here: `fvsolver --version` and `--help` load no solver
+# module (tests/test_architecture.py); a command imports what it uses when it runs.
+
 log = logging.getLogger(__name__)
-
-
-def _case_args(p: argparse.ArgumentParser, out: bool = True) -> None:
-    p.add_argument("case_dir", metavar="CASE_DIR", help="directory holding case.toml")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a case value, e.g. --set grid.ny=64 (value parsed as TOML)")
-    if out:
-        p.add_argument("--out", metavar="DIR", help="output folder (default CASE_DIR/output)")
-
-
-def _verbosity() -> argparse.ArgumentParser:
-    """``--verbose`` / ``--quiet``, on every command."""
-    p = argparse.ArgumentParser(add_help=False)
-    g = p.add_argument_group("messages").add_mutually_exclusive_group()
-    g.add_argument("--verbose", "-v", dest="verbosity", action="store_const", const="verbose",
-                   default="default", help="every message on the terminal (log.txt has them "
-                                           "all anyway)")
-    g.add_argument("--quiet", "-q", dest="verbosity", action="store_const", const="quiet",
-                   help="no progress on the terminal, only warnings and errors")
-    return p
-
-
-EXIT_CODES = """exit codes:
-  0    success
-  1    fvsolver diff: a difference beyond the tolerance
-  2    invalid input: the message names the file, the key, the value and what is allowed
-  3    no result: no steady state, a stall, max_iterations or max_wall_time_s (the last
-       good state is in OUT/restart.nc: --resume), a DEM run that stopped, a DEM that is
-       not steady or has no admissible law set
-  130, 143  interrupted by SIGINT or SIGTERM (the current state saved)"""
-
-EXAMPLES = {
-    "top": """examples:
-  fvsolver check cases/parabola-29deg                 # validate; print the case resolved
-  fvsolver run cases/parabola-29deg --out out         # solve: asymptotic.nc, solution.nc
-  fvsolver run cases/parabola-29deg --set grid.ny=64 --set flow.froude=2
-  fvsolver compare cases/parabola-29deg               # both solvers and their difference
-  fvsolver diff ref/solution.nc out/solution.nc       # the largest differences
-  fvsolver COMMAND --help                             # a command's options""",
-    "run": """examples:
-  fvsolver run cases/parabola-29deg
-  fvsolver run cases/parabola-29deg --set solver.method=transient --set flow.t_end=50
-  fvsolver run cases/parabola-29deg --out out --resume   # after exit 3 or a signal""",
-    "check": """examples:
-  fvsolver check cases/parabola-29deg
-  fvsolver check cases/parabola-29deg --set solver.method=full --set flow.theta_deg=31""",
-    "compare": """examples:
-  fvsolver compare cases/parabola-29deg --out out   # solution.nc, asymptotic.nc, difference.nc""",
-}
-
-
-def _sub(sub, name: str, summary: str, description: str, common, examples: str = ""):
-    """A sub-command whose --help has a description, examples and the exit codes."""
-    import textwrap
-
-    return sub.add_parser(name, help=summary, description=textwrap.fill(description, 79),
-                          parents=common,
-                          epilog="\n\n".join(t for t in (examples, EXIT_CODES) if t),
-                          formatter_class=argparse.RawDescriptionHelpFormatter)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="fvsolver",
-        description="Steady dense granular flow in a channel with a second-order mu(I) "
-                    "rheology: shallow asymptotics and full solver.",
-        epilog=EXAMPLES["top"] + "\n\n" + EXIT_CODES,
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--version", action="version", version=f"fvsolver {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-    common = [_verbosity()]
-
-    p = _sub(sub, "run", "solve with [solver].method; also writes asymptotic.nc",
-             "Solve the case with its [solver] method (full: the steady full solver, any "
-             "linear method; transient: in time; asymptotic) into OUT: asymptotic.nc always, "
-             "solution.nc (or transient.nc), restart.nc checkpoints, figures, log.txt.",
-             common, EXAMPLES["run"])
-    _case_args(p)
-    p.add_argument("--resume", action="store_true", help="continue from OUT/restart.nc")
-
-    p = sub.add_parser("asymptotic", help="write the section-4 asymptotic solution only",
-                       parents=common)
-    _case_args(p)
-
-    p = _sub(sub, "compare", "run both solvers and write their differences",
-             "The full and the asymptotic solutions of the case and difference.nc (full "
-             "minus asymptotic at equal (xi, sigma)); with a dem.nc in OUT, "
-             "dem_difference.nc too.", common, EXAMPLES["compare"])
-    _case_args(p)
-
-    p = sub.add_parser("sweep", help="run a case over the product of --vary values",
-                       parents=common)
-    _case_args(p)
-    p.add_argument("--vary", action="append", default=[], required=True,
-                   metavar="KEY=V1,V2,...", help="a case key and its values (TOML)")
-    p.add_argument("--executor", choices=("local", "dask"), default="local")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (default: local)")
-    p.add_argument("--workers", type=int, default=1, metavar="N",
-                   help="parallel runs (local processes or Dask workers)")
-    p.add_argument("--resume", action="store_true",
-                   help="keep the runs already ok in OUT/sweep/sweep.csv (same varied values); "
-                        "run only the failed and missing ones")
-
-    p = _sub(sub, "check", "validate a case; print it resolved and its numbers",
-             "Validate the case as run would (the same refusals, exit 2), then print it "
-             "resolved (every default filled in), its numbers (I0, C, r, Fr, ...), the "
-             "estimated end of its steady branch and whether the laws are admissible.",
-             common, EXAMPLES["check"])
-    _case_args(p, out=False)
-
-    p = sub.add_parser("infer", help="infer I, mu1 and N2 from measured surface profiles",
-                       parents=common)
-    from fvsolver.inference.command import add_arguments  # local: keeps `check` start-up light
-
-    add_arguments(p)
-
-    p = _sub(sub, "diff", "the largest differences between two files fvsolver wrote "
-                          "(exit 1 beyond the tolerance)",
-             "Compare file B with the reference A (two .nc files fvsolver wrote, on the "
-             "same or other grids, or two infer JSON files): per variable the largest "
-             "absolute and relative difference and where; exit 1 where one exceeds "
-             "atol + rtol max|A|.", common,
-             "examples:\n  fvsolver diff ref/solution.nc out/solution.nc --rtol 1e-6\n"
-             "  fvsolver diff ref/solution.nc out/solution.nc --vars u s")
-    from fvsolver.front.diff import add_arguments as diff_arguments
-
-    diff_arguments(p)
-
-    p = sub.add_parser("dem", help="the case's grain-scale scene (LAMMPS): write, run, "
-                       "coarse-grain into dem.nc, fit laws", parents=common)
-    from fvsolver.front.dem import add_arguments as dem_arguments
-
-    dem_arguments(p)
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -215,6 +80,14 @@ def _dispatch(args) -> int:
             log.error("fvsolver: sweep interrupted (Ctrl-C) before any run finished")
             return 130
         return 0
+    from fvsolver.asymptotic.edge import check_line as edge_check_line
+    from fvsolver.front.attributes import output_dir
+    from fvsolver.front.preflight import preflight
+    from fvsolver.front.signals import signals_raise
+    from fvsolver.io.case import load_case
+    from fvsolver.io.lock import output_lock
+    from fvsolver.io.toml_writer import dump_toml
+
     case = load_case(args.case_dir, args.overrides)
     if args.command == "check":  # the result, on standard output
         print(dump_toml(case.resolved, header=f"resolved case {case.file}"))
@@ -242,6 +115,11 @@ def _dispatch(args) -> int:
 
 
 def _solve(args, case: Case, out) -> int:
+    from fvsolver.front import methods
+    from fvsolver.front.attributes import write_resolved
+    from fvsolver.front.compare import run_compare
+    from fvsolver.front.preflight import preflight
+
     log.info("fvsolver %s %s %s", __version__, args.command, case.file)
     write_resolved(case, out)
     if args.command == "compare":

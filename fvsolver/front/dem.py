@@ -23,39 +23,6 @@ log = logging.getLogger("fvsolver")
 SCENE_DIR = "dem"
 
 
-def add_arguments(p) -> None:
-    p.add_argument("case_dir", metavar="CASE_DIR", help="directory holding case.toml")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a case value, e.g. --set dem.duration_s=1.0")
-    p.add_argument("--out", metavar="DIR", help="output folder (default CASE_DIR/output); "
-                   "the scene goes to DIR/dem, dem.nc and rheology-dem.toml to DIR")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--run", action="store_true", help="write the scene and run it "
-                   "(lammps Python module; pip install 'fvsolver[dem]')")
-    g.add_argument("--resume", action="store_true",
-                   help="continue a run that stopped from its newest restart file")
-    g.add_argument("--script-only", action="store_true",
-                   help="write the scene and an mpirun script only (the default)")
-    g.add_argument("--coarse-grain", nargs="+", metavar="DUMP",
-                   help="coarse-grain these LAMMPS text dumps into dem.nc and fit laws")
-    g.add_argument("--compare", action="store_true",
-                   help="the full and the asymptotic solutions with the laws fitted to the "
-                        "grains (OUT/rheology-dem.toml) at the DEM's area and Froude number, "
-                        "against OUT/dem.nc: OUT/dem-compare/dem_difference.nc")
-    p.add_argument("--ranks", type=int, default=1, metavar="N",
-                   help="MPI ranks of the run and of the script (default 1)")
-    p.add_argument("--width", type=float, metavar="D",
-                   help="coarse-graining kernel width in grain diameters (default 1)")
-    p.add_argument("--window", type=float, metavar="SECONDS",
-                   help="time window of the block averages (default [dem] window_s, else "
-                        "four autocorrelation times; 0: one window)")
-    p.add_argument("--from", dest="t_from", type=float, metavar="SECONDS",
-                   help="coarse-grain only the dumps from this time on (the steady part; "
-                        "the step in each dump's name times the case's dt)")
-    p.add_argument("--unsteady-ok", action="store_true",
-                   help="fit laws even where the steadiness gate finds a drift")
-
-
 def main_dem(args) -> int:
     if args.ranks < 1:
         raise InputError(f"--ranks {args.ranks}: must be >= 1", key="--ranks")

@@ -27,14 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from fvsolver.errors import InputError
+from fvsolver.front.arguments import ATOL, RTOL, VOLATILE
 
 #: attributes that say how a run went, not what it found: never compared by default
-VOLATILE = ("wall_time_s", "iterations", "iteration", "residual", "residual_*", "*_seconds",
-            "*_time_s")
 #: the grid: compared as coordinates (same grid, or interpolation), not as fields
 GRID = ("xi", "sigma")
 #: the default tolerances of the command line
-RTOL, ATOL = 1e-6, 0.0
 
 
 @dataclass(frozen=True)
@@ -358,22 +356,6 @@ def report(res: DiffResult) -> str:
 
 
 # the command --------------------------------------------------------------------------------
-def add_arguments(p) -> None:
-    p.add_argument("file_a", metavar="A", help="the reference file (.nc, or .json of infer)")
-    p.add_argument("file_b", metavar="B", help="the file compared with it")
-    p.add_argument("--rtol", type=float, default=RTOL,
-                   help=f"relative tolerance, against max|A| of each variable (default {RTOL})")
-    p.add_argument("--atol", type=float, default=ATOL,
-                   help=f"absolute tolerance (default {ATOL})")
-    p.add_argument("--vars", nargs="+", metavar="NAME",
-                   help="compare only these variables or attributes (each must be in both)")
-    p.add_argument("--ignore", nargs="+", default=[], metavar="NAME",
-                   help="leave out these names or patterns too (always left out: "
-                        f"{', '.join(VOLATILE)})")
-    p.add_argument("--tol", action="append", default=[], metavar="NAME=RTOL[,ATOL]",
-                   help="a tolerance of its own for one quantity, e.g. --tol v=1e-4,1e-9")
-
-
 def main_diff(args) -> int:
     tols = {}
     for t in args.tol:

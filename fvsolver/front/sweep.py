@@ -26,8 +26,9 @@ import numpy as np
 
 from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError, WriteError
 from fvsolver.figures.plots import streamfunction
-from fvsolver.front.attributes import invoked_as, output_dir, write_resolved
+from fvsolver.front.attributes import output_dir, write_resolved
 from fvsolver.front.compare import differences
+from fvsolver.front.invocation import invoked_as
 from fvsolver.front.logs import log_file, terminal_silenced
 from fvsolver.front.run import run_asymptotic, run_full
 from fvsolver.io.atomic import atomic_write

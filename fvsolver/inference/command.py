@@ -11,58 +11,11 @@ from fvsolver.errors import EXIT_INPUT, EXIT_SOLVER, InputError, SolverError
 from fvsolver.figures.inference import figure_profile, figure_summary
 from fvsolver.inference.estimate import pointwise_gradients
 from fvsolver.inference.output import write_json, write_table
-from fvsolver.inference.profiles import FILE_KEYS, UNITS, collect_files, read_profile
+from fvsolver.inference.profiles import FILE_KEYS, collect_files, read_profile
 from fvsolver.inference.record import infer_profile
 from fvsolver.io.atomic import atomic_write
 
 log = logging.getLogger(__name__)
-
-
-def add_arguments(p) -> None:
-    p.description = (
-        "Infer the inertial number I, the friction mu1 = C tan(theta) and the second normal "
-        "stress difference N2 from measured profiles (paper section 6). Each PROFILE is a CSV "
-        "with columns y,s,b (flow surface and empty-channel base at the same y); lines "
-        "starting with # are comments. A comment line '# key = value' with key one of "
-        f"{', '.join(FILE_KEYS)} sets that value for its file: command-line values are the "
-        "defaults, file values override them.")
-    p.add_argument("profiles", nargs="+", metavar="PROFILE",
-                   help="CSV files or folders of *.csv files")
-    g = p.add_argument_group("run parameters (defaults for every file; a '# key = value' "
-                             "line in a file overrides them)")
-    g.add_argument("--theta-deg", dest="theta_deg", type=float, metavar="X",
-                   help="slope angle in degrees (required, here or per file)")
-    g.add_argument("--flux-kg-s", dest="flux_kg_s", type=float, metavar="Q",
-                   help="mass flux in kg/s (required, here or per file)")
-    g.add_argument("--grain-diameter-m", dest="grain_diameter_m", type=float, metavar="D",
-                   help="grain diameter in m (required, here or per file)")
-    g.add_argument("--particle-density-kg-m3", dest="particle_density_kg_m3", type=float,
-                   metavar="RHO", help="particle density in kg/m^3 (required, here or per file)")
-    g.add_argument("--volume-fraction", dest="volume_fraction", type=float, metavar="PHI",
-                   help="solid volume fraction in (0, 1] (required, here or per file)")
-    g.add_argument("--gravity-m-s2", dest="gravity_m_s2", type=float, metavar="G",
-                   help="gravity in m/s^2 (default 9.81)")
-    g.add_argument("--units", choices=tuple(UNITS), default=None,
-                   help="units of y, s, b in the files (default m)")
-    p.add_argument("--N1", dest="N1", type=float, metavar="VALUE",
-                   help="first normal stress difference: C = 1 + (N1 - N2)/3 is then solved "
-                        "with N2; without it C = 1 as in the paper")
-    p.add_argument("--bootstrap", type=int, default=200, metavar="N",
-                   help="parametric bootstrap samples for the uncertainties (default 200; "
-                        "0: linearised fit covariances)")
-    p.add_argument("--seed", type=int, default=0, metavar="S",
-                   help="random seed of the bootstrap (default 0)")
-    p.add_argument("--full-model", dest="full_model", metavar="RHEOLOGY.toml",
-                   help="also fit N2 through the full solver at the measured eps and Fr: a "
-                        "TOML file (a case file, or one holding [rheology]) giving mu1 and N1")
-    p.add_argument("--fit-area", dest="fit_area", action="store_true",
-                   help="with --full-model: fit the cross-section area too (area control) "
-                        "instead of imposing the measured flux")
-    p.add_argument("--full-grid", dest="full_grid", default="48x12", metavar="NYxNSIGMA",
-                   help="with --full-model: the full solves' grid, columns x cells per column "
-                        "(default 48x12; clustered toward the contact lines as a case's)")
-    p.add_argument("--out", metavar="DIR",
-                   help="output folder (default: ./inference, in the current folder)")
 
 
 #: the table of the files a batch could not use (file, exit code, error)

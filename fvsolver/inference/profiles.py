@@ -11,13 +11,11 @@ from pathlib import Path
 import numpy as np
 
 from fvsolver.errors import InputError
+from fvsolver.inference.keys import FILE_KEYS, UNITS
 
 # ---- parameters ---------------------------------------------------------------------------
 #: Keys a profile may set in a ``# key = value`` comment line (they override the command line).
-FILE_KEYS = ("theta_deg", "flux_kg_s", "grain_diameter_m", "particle_density_kg_m3",
-             "volume_fraction", "gravity_m_s2", "units")
 BUILTIN_DEFAULTS = {"gravity_m_s2": 9.81, "units": "m"}
-UNITS = {"m": 1.0, "mm": 1e-3}
 OPTION = {k: "--" + k.replace("_", "-") for k in FILE_KEYS}
 
 #: Minimum number of wetted points for the fits.
