@@ -240,8 +240,12 @@ def run_one(run: Run, out: Path) -> dict[str, Path]:
                 "--coarse-grain", *map(str, dumps), "--window", "1e-9", "--unsteady-ok"]
         for s in run.sets:
             args += ["--set", s]
-        if main(args) != 0:
-            raise RuntimeError(f"fvsolver {' '.join(args)}: failed")
+        code = main(args)
+        # exit 3 with the fits set aside is the synthetic grains' constant friction, which
+        # has no uniform flow at theta (no law set for the full solver); dem.nc is written
+        if code != 0 and not (code == 3 and (out / "rheology-dem.asymptotic-only.toml")
+                              .is_file()):
+            raise RuntimeError(f"fvsolver {' '.join(args)}: exit {code}")
         return {"dem": out / "dem.nc", "path": "dem"}
 
     args = [run.command, str(ROOT / "cases" / run.case), "--out", str(out), "--quiet",

@@ -248,10 +248,15 @@ def test_coarse_grain_refuses_laws_from_a_decelerating_run(tmp_path, capsys):
     assert data["flux"].shape == (8,) and data["u_window"].shape == (8, 6, 12)
     assert data["flux"][-1] < data["flux"][0]
     assert not (out / "rheology-dem.toml").exists()
+    # --unsteady-ok fits them; the synthetic grains' constant friction has no uniform flow
+    # at theta (mu1/C never reaches tan(theta)), so no set is admissible for the full
+    # solver: exit 3 again, and the fits only in the asymptotic-only table, marked
     assert main(["dem", str(folder), "--out", str(out), "--coarse-grain", *map(str, paths),
-                 "--window", str(2 * sc.dump_every * sc.dt), "--unsteady-ok"]) == 0
-    table = (out / "rheology-dem.toml").read_text()
+                 "--window", str(2 * sc.dump_every * sc.dt), "--unsteady-ok"]) == 3
+    assert not (out / "rheology-dem.toml").exists()
+    table = (out / "rheology-dem.asymptotic-only.toml").read_text()
     assert "NOT STEADY" in table and "jackknife over 8 windows" in table
+    assert "NOT ADMISSIBLE" in table
 
 
 def test_coarse_graining_streams_the_dumps(tmp_path):

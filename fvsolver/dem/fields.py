@@ -86,6 +86,8 @@ def _register_names() -> None:
                       files="dem", dims=("t", "nv")))
     register(Variable("n_snapshots_window", "snapshots in the window", files="dem",
                       dims=("t",)))
+    register(Variable("surface_ratio_fit_window", "s_y / b_y fitted to the window's mean "
+                      "surface", files="dem", dims=("t",)))
 
 
 def bed(scene: Scene, y):
@@ -276,6 +278,9 @@ def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None
     bounds = np.array([[t_rel[idx == j].min(), t_rel[idx == j].max()] for j in range(nw)])
     verdict = steady.gate(centres, scene_rows)
     flows = secondary.per_window(fields, (np.arange(ny) + 0.5) / ny, sigma)
+    # s_y / b_y fitted to each window's mean surface: its error, as the fields'
+    ratios = np.array([np.polyfit(b, b + np.interp(y, yfine, hs[idx == j].mean(axis=0)), 1)[0]
+                       for j in range(nw)])
     flow_stats = secondary.summary(flows)
     ch = scene.asymptotic.channel
     attrs = {
@@ -305,11 +310,14 @@ def coarse_grain(source, scene: Scene, ny: int, nsigma: int, width: float | None
         "H_m": scene.H, "W_m": scene.W, "U_m_s": scene.U, "P_Pa": scene.P,
         "grain_diameter_m": scene.d, "particle_density_kg_m3": scene.rho_p,
         "surface_ratio_fit": float(np.polyfit(b, s, 1)[0]),
+        "surface_ratio_fit_se": float(np.std(ratios, ddof=1) / np.sqrt(nw)) if nw > 1
+        else -1.0,
     }
     grid = {"y": y / scene.W, "sigma": sigma, "b": b / scene.H + ch.b_bottom,
             "s": s / scene.H + ch.b_bottom, "z_m": z}
     windows = {"t": centres / t_scale, "t_bounds": bounds / t_scale,
-               "n_snapshots_window": counts.astype(float), **scene_rows, **flows}
+               "n_snapshots_window": counts.astype(float), **scene_rows, **flows,
+               "surface_ratio_fit_window": ratios}
     return {"grid": grid, "fields": fields, "windows": windows, "gate": verdict,
             "tau": tau, "replicates": _replicates(means, scene, (nsigma, ny))}, attrs
 
@@ -352,7 +360,8 @@ def write_dem_nc(path: Path, result: dict, attrs: dict) -> Path:
         v[:] = win["t"]
         # CF 7.1: a bounds variable carries no units or names of its own (t's apply)
         ds.createVariable("t_bounds", "f8", ("t", "nv"))[:] = win["t_bounds"]
-        for name in ("n_snapshots_window", *SCENE, *secondary.NAMES):
+        for name in ("n_snapshots_window", *SCENE, *secondary.NAMES,
+                     "surface_ratio_fit_window"):
             if name in win:
                 netcdf.define(ds, netcdf.describe(name))[:] = win[name]
         for name, arr in windowed.items():
