@@ -96,7 +96,8 @@ def _fold(folder: Path) -> str:
     return "fold at Fr = " + text.split(key, 1)[1].split(")")[0].split(",")[1].strip()
 
 
-def scene_numbers(label: str, case_dir: str, out: Path, sets: list[str]) -> dict:
+def scene_numbers(label: str, case_dir: str, out: Path, sets: list[str],
+                  terms: bool = False) -> dict:
     case = load_case(case_dir, sets)
     scene = build_scene(case)
     dem, data, attrs = _dem_row(out)
@@ -112,6 +113,25 @@ def scene_numbers(label: str, case_dir: str, out: Path, sets: list[str]) -> dict
                                   if (compare / "solution.nc").is_file() else None)
     rows["asymptotic, grains' laws (own fill)"] = _model_row(compare / "asymptotic.nc",
                                                              1 / to_model)
+    if terms:  # each term of the model switched off in turn, at the grains' state
+        from fvsolver.model.rheology import make_rheology
+
+        fitted = make_rheology(table)
+        i0 = fitted.steady_inertial_number(case.theta).I0
+        flat = {"law": "linear", "a": float(fitted.mu1(np.array([i0]))[0]) - 1e-3 * i0,
+                "b": 1e-3}  # the friction flat at its I0 value (a slope that keeps I0)
+        from fvsolver.io.toml_writer import toml_value
+
+        for name, extra in (("Fr = 0", ["flow.froude=0.0"]), ("N1 = 0", ["rheology.N1=0.0"]),
+                            ("N2 = 0", ["rheology.N2=0.0"]),
+                            ("mu1 flat", [f"rheology.mu1={toml_value(flat)}"])):
+            folder = out / "model" / name.replace(" ", "").replace("=", "")
+            code = fvsolver(["run", case_dir, "--out", str(folder), "--quiet", "--set",
+                             "output.figures=false", *set_args,
+                             *[a for x in [*msets, *extra] for a in ("--set", x)]])
+            rows[f"full, grains' laws, {name}"] = (
+                _model_row(folder / "solution.nc", 1 / to_model) if code == 0
+                else f"exit {code}")
     own = tomllib.loads(Path(case.file).read_text())["rheology"]
     jsets, jscale = model_settings(case, scene, data, attrs, own)
     fr_jop = float(next(v for v in jsets if v.startswith("flow.froude=")).split("=")[1])
@@ -129,7 +149,8 @@ def scene_numbers(label: str, case_dir: str, out: Path, sets: list[str]) -> dict
     rows["full, case's Jop law (Fr 0)"] = (_model_row(folder0 / "solution.nc", 1 / jscale)
                                            if code == 0 else f"exit {code}")
     i = data["inertial_number"]
-    return {"label": label, "eps": case.epsilon, "depth_d": float(scene.h_max / scene.d),
+    depth = float(np.mean(data["centre_depth"])) * scene.H / scene.d  # the grains' own
+    return {"label": label, "eps": case.epsilon, "depth_d": depth,
             "steady": int(attrs["steady"]), "window": (attrs["t_first_s"], attrs["t_last_s"],
                                                        int(attrs["n_windows"])),
             "fr_fit": fr_fit, "I": (float(np.nanmin(i)), float(np.nanmax(i))),
@@ -172,12 +193,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenes", nargs="+", metavar="LABEL:CASE_DIR:OUT[:KEY=VALUE,...]")
     ap.add_argument("--csv", type=Path, help="also write the rows to this CSV")
+    ap.add_argument("--terms", action="store_true", help="also the full model with each of "
+                    "inertia, N1, N2 and the friction's rise switched off")
     args = ap.parse_args(argv)
     scenes = []
     for spec in args.scenes:
         label, case_dir, out, *rest = spec.split(":", 3)
         sets = [s for s in rest[0].split(",") if s] if rest else []
-        scenes.append(scene_numbers(label, case_dir, Path(out), sets))
+        scenes.append(scene_numbers(label, case_dir, Path(out), sets, args.terms))
     flat = report(scenes)
     if args.csv:
         with args.csv.open("w", newline="") as fh:
