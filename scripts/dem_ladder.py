@@ -49,7 +49,10 @@ def _model_row(folder: Path, ratio: float) -> dict:
     f, a = netcdf.read(folder)
     flows = secondary.bands(f["v"] * ratio, f["w"] * ratio, f["xi"], f["sigma"])
     allc, central = _ratios(f["y"], f["b"], f["s"])
-    return {**flows, "sense": secondary.sense({k: (v, 0.0) for k, v in flows.items()}),
+    size = max(abs(v) for v in flows.values())
+    sense = ("none (below 1e-6 U)" if size < 1e-6 else
+             secondary.sense({k: (v, 0.0) for k, v in flows.items()}))
+    return {**flows, "sense": sense,
             "psi_max": _psi_max(f["z"], f["v"] * ratio), "ratio": allc, "ratio_central":
             central, "width": float(a["width"])}
 

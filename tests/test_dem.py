@@ -400,8 +400,19 @@ def test_smoke_loop_closes_through_fit_check_and_compare(steady_smoke, tmp_path)
     (fitted / "case.toml").write_text(head + "[rheology]" + table + "[grid]"
                                       + tail.split("[grid]")[1])
     assert main(["check", str(fitted), "--set", "solver.method=full", "--quiet"]) == 0
-    assert main(["dem", str(case), "--out", str(out), "--compare", "--quiet", *short]) == 0
+    assert main(["dem", str(case), "--out", str(out), "--compare", "--quiet", *short,
+                 "--set", "output.figures=true"]) == 0
+    assert (out / "dem-compare" / "figures" / "dem_comparison.png").stat().st_size > 10_000
     diff, attrs = netcdf.read(out / "dem-compare" / "dem_difference.nc")
+    cc = pytest.importorskip("compliance_checker.runner")
+    suite = cc.CheckSuite()
+    suite.load_all_available_checkers()
+    groups, errors = suite.run_all(suite.load_dataset(str(out / "dem-compare" /
+                                                          "dem_difference.nc")),
+                                   ["cf:1.11"], skip_checks=[])["cf:1.11"]
+    failed = [(r.weight, r.name, r.msgs) for r in groups
+              if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
+    assert not errors and failed == [], failed
     for name in ("dem", "full", "asymptotic"):
         assert attrs[f"secondary_sense_{name}"] in ("upwelling", "downwelling", "unresolved")
         assert np.isfinite(attrs[f"centre_w_{name}"])

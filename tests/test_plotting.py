@@ -25,8 +25,8 @@ def test_one_streamline_scale_draws_fewer_lines_for_a_weaker_cell():
 
     y, z, psi = _cells()
     fig, (a, b) = plt.subplots(2)
-    assert plotting._stream(a, y, z, psi) == pytest.approx(1.0, rel=1e-3)
-    assert plotting._stream(b, y, z, psi / 4.7, scale=1.0) == pytest.approx(1 / 4.7, rel=1e-3)
+    assert plotting.stream_lines(a, y, z, psi) == pytest.approx(1.0, rel=1e-3)
+    assert plotting.stream_lines(b, y, z, psi / 4.7, scale=1.0) == pytest.approx(1 / 4.7, rel=1e-3)
     strong, weak = _levels(a), _levels(b)
     assert len(strong) == 2 * plotting.STREAM_LEVELS
     assert 0 < len(weak) <= len(strong) / 4  # the same levels: 4.7x weaker, 4x fewer lines
@@ -39,12 +39,12 @@ def test_the_sense_of_each_cell_is_marked():
 
     y, z, psi = _cells()
     fig, ax = plt.subplots()
-    plotting._stream(ax, y, z, psi)
+    plotting.stream_lines(ax, y, z, psi)
     texts = {t.get_text().split("\n")[0]: t.xy for t in ax.texts}
     assert set(texts) == {plotting.CLOCKWISE, plotting.ANTICLOCKWISE}
     assert texts[plotting.CLOCKWISE][0] < 0 < texts[plotting.ANTICLOCKWISE][0]
     ax.clear()
-    plotting._stream(ax, y, z, -np.abs(psi))  # one sense only
+    plotting.stream_lines(ax, y, z, -np.abs(psi))  # one sense only
     assert [t.get_text().split("\n")[0] for t in ax.texts] == [plotting.CLOCKWISE]
     plt.close(fig)
 
