@@ -4,15 +4,22 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 CASE   ?= cases/parabola-29deg
+CORE   := $(VENV)/.core
 STAMP  := $(VENV)/.installed
 # test workers (pytest-xdist): one per core by default; JOBS=0 runs in this process
 JOBS   ?= auto
 
 .PHONY: run test test-all lint clean
 
-$(STAMP): pyproject.toml
+# what running needs (the solver's dependencies only): `make run`
+$(CORE): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e .
+	touch $@
+
+# what testing needs besides: the test extra, and the optional back-ends the tests cover
+$(STAMP): $(CORE)
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	# the optional PARDISO back-end (fvsolver[fast], MKL): tested where it installs
 	$(BIN)/python -m pip install --quiet 'pypardiso>=0.4.7' || echo "pypardiso unavailable: SuperLU only"
@@ -20,7 +27,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet 'lammps[mpi]>=2025.7.22.1' || echo "lammps unavailable: fvsolver dem writes scripts only"
 	touch $@
 
-run: $(STAMP)
+run: $(CORE)
 	$(BIN)/fvsolver run $(CASE)
 
 test: $(STAMP)
