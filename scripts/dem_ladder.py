@@ -99,18 +99,13 @@ def _fold(folder: Path) -> str:
     return "fold at Fr = " + text.split(key, 1)[1].split(")")[0].split(",")[1].strip()
 
 
-def scene_numbers(label: str, case_dir: str, out: Path, sets: list[str],
-                  terms: bool = False) -> dict:
-    case = load_case(case_dir, sets)
-    scene = build_scene(case)
-    dem, data, attrs = _dem_row(out)
+def _with_laws(case_dir, case, scene, out, data, attrs, set_args, rows, terms) -> float:
+    """The rows of the model with the grains' laws (and each term off with ``terms``);
+    returns the Froude number the fitted law's I_char gives."""
     table = tomllib.loads((out / "rheology-dem.toml").read_text())["rheology"]
-    set_args = [a for s in sets for a in ("--set", s)]
     if not (out / "dem-compare" / "solution.nc").is_file():
         fvsolver(["dem", case_dir, "--out", str(out), "--compare", "--quiet", *set_args])
     msets, to_model = model_settings(case, scene, data, attrs, table)
-    fr_fit = float(next(v for v in msets if v.startswith("flow.froude=")).split("=")[1])
-    rows = {"DEM": dem}
     compare = out / "dem-compare"
     rows["full, grains' laws"] = (_model_row(compare / "solution.nc", 1 / to_model)
                                   if (compare / "solution.nc").is_file() else None)
@@ -135,7 +130,21 @@ def scene_numbers(label: str, case_dir: str, out: Path, sets: list[str],
             rows[f"full, grains' laws, {name}"] = (
                 _model_row(folder / "solution.nc", 1 / to_model) if code == 0
                 else f"exit {code}")
+    return float(next(v for v in msets if v.startswith("flow.froude=")).split("=")[1])
+
+
+def scene_numbers(label: str, case_dir: str, out: Path, sets: list[str],
+                  terms: bool = False) -> dict:
+    case = load_case(case_dir, sets)
+    scene = build_scene(case)
+    dem, data, attrs = _dem_row(out)
+    set_args = [a for s in sets for a in ("--set", s)]
+    rows = {"DEM": dem}
+    fr_fit = float("nan")
+    if (out / "rheology-dem.toml").is_file():  # laws (a steady scene): the model with them
+        fr_fit = _with_laws(case_dir, case, scene, out, data, attrs, set_args, rows, terms)
     own = tomllib.loads(Path(case.file).read_text())["rheology"]
+
     jsets, jscale = model_settings(case, scene, data, attrs, own)
     fr_jop = float(next(v for v in jsets if v.startswith("flow.froude=")).split("=")[1])
     folder = out / "model" / "jop"
@@ -157,7 +166,8 @@ def scene_numbers(label: str, case_dir: str, out: Path, sets: list[str],
             "steady": int(attrs["steady"]), "window": (attrs["t_first_s"], attrs["t_last_s"],
                                                        int(attrs["n_windows"])),
             "fr_fit": fr_fit, "I": (float(np.nanmin(i)), float(np.nanmax(i))),
-            "laws": _laws(out), "rows": rows}
+            "laws": _laws(out) if (out / "rheology-dem.toml").is_file() else
+            ["none: the gate found a drift, so no laws were fitted"], "rows": rows}
 
 
 def _fmt(v) -> str:
@@ -173,7 +183,9 @@ def report(scenes: list[dict]) -> list[dict]:
         t0, t1, nw = sc["window"]
         print(f"\n### {sc['label']}: eps {sc['eps']:g}, {sc['depth_d']:.3g} d deep at the "
               f"centre; {'steady' if sc['steady'] else 'NOT STEADY'} over {t0:.3g}-{t1:.3g} s "
-              f"({nw} windows); Fr {sc['fr_fit']:.3g} (fitted law); I {sc['I'][0]:.3g}-"
+              f"({nw} windows); "
+              + (f"Fr {sc['fr_fit']:.3g} (fitted law)" if np.isfinite(sc["fr_fit"]) else
+                 "no fitted law") + f"; I {sc['I'][0]:.3g}-"
               f"{sc['I'][1]:.3g} in the cells\n")
         for law in sc["laws"]:
             print(f"- `{law}`")
