@@ -316,6 +316,18 @@ def test_paper_scene_decomposes_evenly_on_128_ranks(tmp_path, capsys):
     assert "balance 1.05 shift y" in (out / "dem" / "in.model").read_text()
 
 
+def _cf_clean(path: Path) -> None:
+    """Every check of every weight of the CF-1.11 checker passes on ``path``."""
+    cc = pytest.importorskip("compliance_checker.runner")
+    suite = cc.CheckSuite()
+    suite.load_all_available_checkers()
+    groups, errors = suite.run_all(suite.load_dataset(str(path)), ["cf:1.11"],
+                                   skip_checks=[])["cf:1.11"]
+    failed = [(r.weight, r.name, r.msgs) for r in groups
+              if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
+    assert not errors and failed == [], failed
+
+
 TINY = "depth_grains = 4.0\nperiodic_length = 5.0\nduration_s = 0.004\noutput_interval_s = 0.001\n"
 
 
@@ -404,15 +416,7 @@ def test_smoke_loop_closes_through_fit_check_and_compare(steady_smoke, tmp_path)
                  "--set", "output.figures=true"]) == 0
     assert (out / "dem-compare" / "figures" / "dem_comparison.png").stat().st_size > 10_000
     diff, attrs = netcdf.read(out / "dem-compare" / "dem_difference.nc")
-    cc = pytest.importorskip("compliance_checker.runner")
-    suite = cc.CheckSuite()
-    suite.load_all_available_checkers()
-    groups, errors = suite.run_all(suite.load_dataset(str(out / "dem-compare" /
-                                                          "dem_difference.nc")),
-                                   ["cf:1.11"], skip_checks=[])["cf:1.11"]
-    failed = [(r.weight, r.name, r.msgs) for r in groups
-              if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
-    assert not errors and failed == [], failed
+    _cf_clean(out / "dem-compare" / "dem_difference.nc")
     for name in ("dem", "full", "asymptotic"):
         assert attrs[f"secondary_sense_{name}"] in ("upwelling", "downwelling", "unresolved")
         assert np.isfinite(attrs[f"centre_w_{name}"])
@@ -422,16 +426,8 @@ def test_smoke_loop_closes_through_fit_check_and_compare(steady_smoke, tmp_path)
 
 def test_smoke_dem_nc_passes_the_cf_checker(smoke):
     """Every check of every weight passes: no error, no warning."""
-    cc = pytest.importorskip("compliance_checker.runner")
-    suite = cc.CheckSuite()
-    suite.load_all_available_checkers()
     out, _, _ = smoke
-    groups, errors = suite.run_all(suite.load_dataset(str(out / "dem.nc")), ["cf:1.11"],
-                                   skip_checks=[])["cf:1.11"]
-    assert not errors
-    failed = [(r.weight, r.name, r.msgs) for r in groups
-              if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
-    assert failed == [], failed
+    _cf_clean(out / "dem.nc")
 
 
 @pytest.fixture
@@ -608,12 +604,4 @@ def test_compare_runs_the_model_at_the_grains_state(tmp_path):
     assert dattrs["rms_relative_difference_u_dem_full"] < 1e-3
     assert dattrs["rms_relative_difference_u_dem_asymptotic"] > 1e-2
     assert dattrs["centre_w_dem"] == pytest.approx(dattrs["centre_w_full"], rel=1e-2)
-    cc = pytest.importorskip("compliance_checker.runner")
-    suite = cc.CheckSuite()
-    suite.load_all_available_checkers()
-    groups, errors = suite.run_all(suite.load_dataset(str(out / "dem-compare" /
-                                                          "dem_difference.nc")),
-                                   ["cf:1.11"], skip_checks=[])["cf:1.11"]
-    failed = [(r.weight, r.name, r.msgs) for r in groups
-              if (r.value[0] < r.value[1] if isinstance(r.value, tuple) else not r.value)]
-    assert not errors and failed == [], failed
+    _cf_clean(out / "dem-compare" / "dem_difference.nc")

@@ -8,7 +8,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from fvsolver.errors import EXIT_INPUT, InputError, Interrupted, SolverError, WriteError
-from fvsolver.front.arguments import EXAMPLES, EXIT_CODES, build_parser  # noqa: F401
+from fvsolver.front.arguments import build_parser
 from fvsolver.front.invocation import invoked_as
 from fvsolver.front.logs import FILE_ONLY, LEVELS, log_file, terminal
 from fvsolver.version import __version__
