@@ -294,8 +294,10 @@ def _compare(case, scene, out: Path, args) -> int:
         path = comparison([("DEM", dem, True), ("full, the grains' laws", full, True),
                            ("asymptotic (flux 1: its own fill)", asym, False)],
                           folder / "figures" / "dem_comparison.png",
-                          f"{case.title or case.directory.name}: the grains and the model with "
-                          "their laws (velocities in the model's U)")
+                          f"{case.title or case.directory.name}"
+                          + (f" [--set {' '.join(args.overrides)}]" if args.overrides else "")
+                          + ":\nthe grains and the model with their laws (velocities in the "
+                          "model's U)")
         log.info(f"wrote {path}")
     for name in ("dem", "full", "asymptotic"):
         log.info(f"dem: secondary flow, {name}: " + ", ".join(
