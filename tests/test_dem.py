@@ -605,3 +605,21 @@ def test_compare_runs_the_model_at_the_grains_state(tmp_path):
     assert dattrs["rms_relative_difference_u_dem_asymptotic"] > 1e-2
     assert dattrs["centre_w_dem"] == pytest.approx(dattrs["centre_w_full"], rel=1e-2)
     _cf_clean(out / "dem-compare" / "dem_difference.nc")
+
+
+def test_a_start_state_of_another_scene_is_refused(tmp_path):
+    """[dem] start takes only the state of the same scene: the shipped smoke state is
+    accepted for the smoke scene's counts and length, refused (exit 2, naming dem.start)
+    for another count or another periodic length."""
+    from fvsolver.dem.writer import start_state
+    from fvsolver.errors import InputError
+
+    state = ROOT / "cases" / "dem-smoke" / "steady.data"
+    length = 6.0 * 0.8e-3
+    assert start_state(state, 747, 720, length, "case.toml").startswith("LAMMPS data file")
+    for n_flow, n_base, ell in ((748, 720, length), (747, 720, 1.01 * length)):
+        with pytest.raises(InputError) as err:
+            start_state(state, n_flow, n_base, ell, "case.toml")
+        assert err.value.key == "dem.start" and err.value.exit_code == 2
+    with pytest.raises(InputError, match="dem.start"):
+        start_state(tmp_path / "missing.data", 747, 720, length, "case.toml")

@@ -91,7 +91,7 @@ def write_inputs(scene: Scene, out: Path, ranks: int, title: str, case_file: str
     fx, fy, fz, fd, fvx = flow_grains(scene, walls, rng)
     data = _data_file(scene, walls, (bx, by, bz, bd), (fx, fy, fz, fd, fvx))
     if start is not None:
-        data = start_state(start, data, case_file)
+        data = start_state(start, fx.size, bx.size, scene.length, case_file)
     with atomic_path(out / "data.dem") as tmp:
         tmp.write_text(data)
     with atomic_path(out / "in.setup") as tmp:
@@ -112,35 +112,36 @@ def write_inputs(scene: Scene, out: Path, ranks: int, title: str, case_file: str
             "balance_efficiency": balance_efficiency(ally, allx, scene.length, grid)}
 
 
-def _counts(text: str) -> tuple[int, int, str]:
-    """(flowing, base) atoms of a data file's Atoms section and its x extent line."""
+def _counts(text: str) -> tuple[int, int, float | None]:
+    """(flowing, base) atoms of a data file's Atoms section, and its periodic length."""
     lines = text.splitlines()
-    xline = next((ln.split("xlo")[0].strip() for ln in lines if ln.endswith("xlo xhi")), "")
+    xline = next((ln.split() for ln in lines if ln.endswith("xlo xhi")), None)
+    length = float(xline[1]) - float(xline[0]) if xline else None
     try:
         k = next(i for i, ln in enumerate(lines) if ln.startswith("Atoms"))
     except StopIteration:
-        return 0, 0, xline
+        return 0, 0, length
     types = []
     for ln in lines[k + 2:]:
         if not ln.strip():
             break
         types.append(ln.split()[1])
-    return types.count("1"), types.count("2"), xline
+    return types.count("1"), types.count("2"), length
 
 
-def start_state(path: Path, packed: str, case_file: str) -> str:
-    """The text of ``path`` where it holds this scene's grains (as many flowing and base
-    grains as the packing, the same periodic length); else exit 2."""
+def start_state(path: Path, n_flow: int, n_base: int, length: float, case_file: str) -> str:
+    """The text of ``path`` where it holds this scene's grains (``n_flow`` flowing and
+    ``n_base`` base grains, the periodic ``length`` in m); else exit 2."""
     try:
         text = Path(path).read_text()
     except OSError as exc:
         raise InputError(f"{path}: {exc.strerror}", key="dem.start", file=case_file) from None
-    got, want = _counts(text), _counts(packed)
-    x_got, x_want = (tuple(float(v) for v in c[2].split()) if c[2] else () for c in (got, want))
-    if got[:2] != want[:2] or not np.allclose(x_got, x_want, rtol=1e-9):
-        raise InputError(f"{path} holds {got[0]} flowing and {got[1]} base grains over x "
-                         f"{got[2] or '?'}; this scene has {want[0]} and {want[1]} over "
-                         f"{want[2]}: allowed is the state of a run of the same scene "
+    flow, base, got = _counts(text)
+    if (flow, base) != (n_flow, n_base) or got is None or not math.isclose(got, length,
+                                                                            rel_tol=1e-9):
+        raise InputError(f"{path} holds {flow} flowing and {base} base grains over a periodic "
+                         f"length of {got!r} m; this scene has {n_flow} and {n_base} over "
+                         f"{length!r} m: allowed is the state of a run of the same scene "
                          "(its OUT/dem/state.data)", key="dem.start", file=case_file)
     return text
 
